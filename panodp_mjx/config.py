@@ -1,0 +1,301 @@
+"""Typed, frozen configuration dataclasses for every concern, validated at construction and at load."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import typing
+from typing import Any, Mapping, Sequence, Tuple, TypeVar
+
+import yaml
+
+from panodp_mjx.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def _check(cond: bool, cls: str, field: str, msg: str) -> None:
+    if not cond:
+        raise ConfigError(f"{cls}.{field}: {msg}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneConfig:
+    """Circle-swap / training-world geometry. Lengths in metres; see docs/BENCHMARK.md.
+
+    Attributes:
+      layout: 'circle-swap', 'train' or 'bamboo'.
+      n_agents: number of drones N (>= 1).
+      density: obstacle density rho_obs, spheres per `density_area_m2` of crossing-disc area (>= 0).
+      density_area_m2: the area unit of rho_obs.
+      spacing_m: minimum arc spacing between neighbouring start positions on one ring layer.
+      min_ring_radius_m: smallest ring radius.
+      layer_height_m: altitude of the first layer; layer_gap_m: vertical distance between layers.
+      clear_radius_m: obstacle-free disc around every start and goal.
+      obstacle_radius_m: (min, max) sphere radius.
+      dynamic_fraction: fraction of obstacles that are mocap bodies moving on a pattern.
+      yaw_rad: rotation psi of the whole scene about z (applied after layout).
+      drone_radius_m: collision-proxy sphere radius of every drone.
+      seed: RNG seed of the layout.
+    """
+
+    layout: str = "circle-swap"
+    n_agents: int = 64
+    density: float = 1.0
+    density_area_m2: float = 20.0
+    spacing_m: float = 2.0
+    min_ring_radius_m: float = 15.0
+    layer_height_m: float = 2.0
+    layer_gap_m: float = 1.5
+    clear_radius_m: float = 2.0
+    obstacle_radius_m: Tuple[float, float] = (0.4, 1.2)
+    dynamic_fraction: float = 0.0
+    yaw_rad: float = 0.0
+    drone_radius_m: float = 0.15
+    seed: int = 0
+
+    def __post_init__(self):
+        c = "SceneConfig"
+        _check(self.layout in ("circle-swap", "train", "bamboo"), c, "layout",
+               f"{self.layout!r} is not one of 'circle-swap', 'train', 'bamboo'")
+        _check(isinstance(self.n_agents, int) and self.n_agents >= 1, c, "n_agents",
+               f"must be an integer >= 1, got {self.n_agents!r}")
+        _check(self.density >= 0, c, "density", f"must be >= 0, got {self.density!r}")
+        _check(self.density_area_m2 > 0, c, "density_area_m2", "must be > 0")
+        _check(self.spacing_m > 2 * self.drone_radius_m, c, "spacing_m",
+               f"must exceed two drone radii ({2 * self.drone_radius_m} m), got {self.spacing_m}")
+        lo, hi = self.obstacle_radius_m
+        _check(0 < lo <= hi, c, "obstacle_radius_m", f"must satisfy 0 < min <= max, got {self.obstacle_radius_m}")
+        _check(0.0 <= self.dynamic_fraction <= 1.0, c, "dynamic_fraction", "must lie in [0, 1]")
+        _check(self.drone_radius_m > 0, c, "drone_radius_m", "must be > 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class DynamicsConfig:
+    """Point-mass quadrotor in MJX. Control period ctrl_dt = 1/ctrl_hz, physics step ctrl_dt/n_substeps.
+
+    The action is a desired acceleration in the world frame (controllers) or yaw frame (policy, converted
+    by the env). Thrust acceleration = a_cmd - g goes through a first-order MuJoCo filter actuator
+    (time constant 1/lag_rate) per axis; drag is -k_drag*(v - wind) per unit mass (joint damping + applied
+    force). Randomised quantities are drawn per drone per episode from the given (min, max) ranges.
+    """
+
+    ctrl_hz: float = 15.0
+    n_substeps: int = 4
+    mass_kg: float = 1.0
+    lag_rate: Tuple[float, float] = (10.8, 13.2)  # k in a <- a_cmd(1-alpha)+a*alpha, alpha=exp(-k dt), 1/s
+    drag: Tuple[float, float] = (0.3, 0.45)  # 1/s (linear drag per unit mass)
+    wind_std_mps: Tuple[float, float, float] = (1.0, 1.0, 0.2)
+    disturbance_std_mps2: float = 0.1
+    max_accel_mps2: float = 8.0
+    max_speed_mps: Tuple[float, float] = (0.75, 3.25)
+    yaw_rate_radps: float = 3.0
+    gravity_mps2: float = 9.81
+    randomize: bool = True
+
+    @property
+    def ctrl_dt(self) -> float:
+        return 1.0 / self.ctrl_hz
+
+    @property
+    def sim_dt(self) -> float:
+        return self.ctrl_dt / self.n_substeps
+
+    def __post_init__(self):
+        c = "DynamicsConfig"
+        _check(self.ctrl_hz > 0, c, "ctrl_hz", "must be > 0")
+        _check(isinstance(self.n_substeps, int) and self.n_substeps >= 1, c, "n_substeps", "must be an int >= 1")
+        for name in ("lag_rate", "drag", "max_speed_mps"):
+            lo, hi = getattr(self, name)
+            _check(0 < lo <= hi, c, name, f"must satisfy 0 < min <= max, got {(lo, hi)}")
+        _check(self.max_accel_mps2 > 0, c, "max_accel_mps2", "must be > 0")
+        _check(len(self.wind_std_mps) == 3 and min(self.wind_std_mps) >= 0, c, "wind_std_mps",
+               "must be three non-negative numbers")
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorConfig:
+    """Pinhole depth cameras on every drone.
+
+    Attributes:
+      cam_yaws_deg: body-frame yaw of each camera (counter-clockwise from body +x, degrees).
+      fov_deg: horizontal field of view of each camera.
+      width, height: pixels per camera.
+      d_max_m: range clamp (no hit -> d_max_m).
+      geomgroup: six flags; geoms of a group whose flag is 0 are not seen.
+      max_candidates: per drone, only the K geoms nearest to its surface distance are ray-tested (culling).
+      drone_chunk: drones sensed per chunk (bounds memory); 0 = all at once.
+    """
+
+    cam_yaws_deg: Tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
+    fov_deg: float = 100.0
+    width: int = 64
+    height: int = 64
+    d_max_m: float = 24.0
+    geomgroup: Tuple[int, ...] = (1, 1, 0, 0, 0, 0)
+    max_candidates: int = 64
+    drone_chunk: int = 0
+
+    @property
+    def n_cams(self) -> int:
+        return len(self.cam_yaws_deg)
+
+    @property
+    def focal_px(self) -> float:
+        return self.width / (2.0 * math.tan(math.radians(self.fov_deg) / 2.0))
+
+    def __post_init__(self):
+        c = "SensorConfig"
+        _check(len(self.cam_yaws_deg) >= 1, c, "cam_yaws_deg", "needs at least one camera")
+        _check(0 < self.fov_deg < 180, c, "fov_deg", f"must lie in (0, 180), got {self.fov_deg}")
+        _check(self.width >= 1 and self.height >= 1, c, "width/height", "must be >= 1")
+        _check(self.d_max_m > 0, c, "d_max_m", "must be > 0")
+        _check(len(self.geomgroup) == 6, c, "geomgroup", "must have 6 flags")
+        _check(self.max_candidates >= 1, c, "max_candidates", "must be >= 1")
+
+
+def forward_sensor() -> SensorConfig:
+    """The DPD-dagger sensor: one forward camera, ~79 deg horizontal FOV, 64 x 48."""
+    return SensorConfig(cam_yaws_deg=(0.0,), fov_deg=79.0, width=64, height=48)
+
+
+@dataclasses.dataclass(frozen=True)
+class PanoramaConfig:
+    """Equirectangular panorama and preprocessing (paper Sec. III-B).
+
+    Attributes:
+      height, width: panorama size before pooling (rows = elevation, cols = azimuth).
+      vfov_deg: elevation span alpha_v of the panorama.
+      d_min_m, d_max_m: clamp range; beta, gamma: inverse depth psi(d) = beta/d - gamma.
+      noise_std: std of additive Gaussian noise on psi (training only).
+      pool: (rows, cols) max-pool window applied after psi.
+      failed_depth_m: depth written into a failed camera before stitching.
+    """
+
+    height: int = 48
+    width: int = 256
+    vfov_deg: float = 80.0
+    d_min_m: float = 0.3
+    d_max_m: float = 24.0
+    beta: float = 3.0
+    gamma: float = 0.6
+    noise_std: float = 0.02
+    pool: Tuple[int, int] = (4, 4)
+    failed_depth_m: float = 100.0
+
+    def __post_init__(self):
+        c = "PanoramaConfig"
+        _check(self.height % self.pool[0] == 0 and self.width % self.pool[1] == 0, c, "pool",
+               f"must divide (height, width) = {(self.height, self.width)}, got {self.pool}")
+        _check(0 < self.d_min_m < self.d_max_m, c, "d_min_m/d_max_m", "need 0 < d_min < d_max")
+        _check(0 < self.vfov_deg < 180, c, "vfov_deg", "must lie in (0, 180)")
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalConfig:
+    """Circle-swap evaluation episode.
+
+    Attributes:
+      speed_mps: fixed desired speed, or None for v ~ U(max_speed_mps) per drone.
+      episode_s: episode length in seconds, or None for `time_factor` * 2R / v_min.
+      time_factor: see episode_s.
+      max_episode_s: hard cap on the automatic length.
+      arrive_radius_m: a drone within this distance of its goal has arrived.
+      margin_m: safety margin: a violation is clearance < margin_m.
+      freeze_on_collision: a colliding drone stops and stays as an obstacle.
+      neighbour_radius_m: r_s, range of privileged neighbour state.
+    """
+
+    speed_mps: float | None = None
+    episode_s: float | None = None
+    time_factor: float = 1.6
+    max_episode_s: float = 120.0
+    arrive_radius_m: float = 1.0
+    margin_m: float = 0.0
+    freeze_on_collision: bool = True
+    neighbour_radius_m: float = 24.0
+
+    def __post_init__(self):
+        c = "EvalConfig"
+        _check(self.speed_mps is None or self.speed_mps > 0, c, "speed_mps", "must be > 0 or null")
+        _check(self.episode_s is None or self.episode_s > 0, c, "episode_s", "must be > 0 or null")
+        _check(self.arrive_radius_m > 0, c, "arrive_radius_m", "must be > 0")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Loading from dict / YAML with unknown-key and type checking.
+
+
+def _coerce(cls_name: str, field: dataclasses.Field, value: Any, hints: Mapping[str, Any]) -> Any:
+    tp = hints[field.name]
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{cls_name}.{field.name}: expected a mapping, got {type(value).__name__}")
+        return from_dict(tp, value, where=f"{cls_name}.{field.name}")
+    if origin in (tuple, Tuple) and isinstance(value, (list, tuple)):
+        return tuple(value)
+    if tp is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if tp in (int, float, str, bool) and not isinstance(value, tp):
+        raise ConfigError(f"{cls_name}.{field.name}: expected {tp.__name__}, got {value!r}")
+    return value
+
+
+def from_dict(cls: type[T], data: Mapping[str, Any] | None, where: str | None = None) -> T:
+    """Builds dataclass `cls` from a mapping, refusing unknown keys by name.
+
+    Args:
+      cls: a dataclass type (nested dataclass fields are built recursively).
+      data: the mapping (None means all defaults).
+      where: prefix for error messages (file name or parent field).
+    """
+    where = where or cls.__name__
+    data = dict(data or {})
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(fields)}")
+    kwargs = {k: _coerce(where, fields[k], v, hints) for k, v in data.items()}
+    try:
+        return cls(**kwargs)
+    except ConfigError as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def load_yaml(cls: type[T], path: str | os.PathLike) -> T:
+    """Loads a YAML file onto dataclass `cls`; errors name the file and the field."""
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f)
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read ({e.strerror})") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: invalid YAML ({e})") from None
+    if data is not None and not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: top level must be a mapping")
+    return from_dict(cls, data, where=str(path))
+
+
+def to_dict(obj: Any) -> dict:
+    """Dataclass -> plain dict (tuples as lists), for logs and YAML."""
+    def conv(v):
+        if dataclasses.is_dataclass(v):
+            return {f.name: conv(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        if isinstance(v, (tuple, list)):
+            return [conv(x) for x in v]
+        return v
+    return conv(obj)
+
+
+def replace(obj: T, **changes: Any) -> T:
+    """dataclasses.replace with validation (re-runs __post_init__)."""
+    return dataclasses.replace(obj, **changes)
+
+
+__all__ = [
+    "SceneConfig", "DynamicsConfig", "SensorConfig", "PanoramaConfig", "EvalConfig", "forward_sensor",
+    "from_dict", "load_yaml", "to_dict", "replace", "Sequence",
+]

@@ -1,0 +1,13 @@
+"""Exception types whose messages name the file, field and allowed values."""
+
+
+class PanoDPError(Exception):
+    """Base class of every error this package raises on bad input."""
+
+
+class ConfigError(PanoDPError, ValueError):
+    """A configuration value or file is invalid."""
+
+
+class SceneError(PanoDPError, ValueError):
+    """A scene (generated or user MJCF) is invalid."""
