@@ -50,6 +50,7 @@ class Obstacle:
     size: tuple
     quat: tuple = (1.0, 0.0, 0.0, 0.0)
     mocap: bool = False
+    motion: tuple | None = None  # mocap only: (amp_x, amp_y, amp_z, freq_hz, phase_rad), pos(t)=pos+amp*sin(2pi f t+phase)
     name: str | None = None
     rgba: tuple = (0.55, 0.55, 0.6, 1.0)
 
@@ -71,6 +72,8 @@ class WorldInfo:
     obstacle_mocap: np.ndarray  # (M,) mocap index of each obstacle geom's body, -1 if static
     floor_geom: int  # -1 if no floor
     mass: float
+    mocap_center: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))  # (Nm, 3)
+    mocap_motion: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 5)))  # (Nm, 5)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -176,6 +179,12 @@ def build_world(
         spec.add_numeric(name="goals", data=goal_w.ravel().tolist())
     model = spec.compile()
     info = _make_info(model, n, start_w, goal_w, drone_radius, dyn.mass_kg, len(obstacles))
+    moving = [ob for ob in obstacles if ob.mocap]
+    info = dataclasses.replace(
+        info,
+        mocap_center=np.array([ob.pos for ob in moving], float).reshape(-1, 3),
+        mocap_motion=np.array([ob.motion or (0.0, 0.0, 0.0, 0.0, 0.0) for ob in moving], float).reshape(-1, 5),
+    )
     return World(spec=spec, model=model, info=info)
 
 
