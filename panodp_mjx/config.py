@@ -38,6 +38,14 @@ class SceneConfig:
       yaw_rad: rotation psi of the whole scene about z (applied after layout).
       drone_radius_m: collision-proxy sphere radius of every drone.
       seed: RNG seed of the layout.
+      ring_radius_per_sqrt_agent_m: k in the ring radius R(N) = max(min_ring_radius_m, k sqrt(N)).
+      train_group_size: (min, max) active drones per training world (inclusive).
+      train_side_distance_m: (min, max) distance D between the two sides a training group swaps.
+      train_drone_gap_m: (min, max) gap between neighbouring drones on one side of a training world.
+      train_altitude_m: (min, max) start / goal altitude in training worlds.
+      train_density: (min, max) obstacle density rho_obs of training worlds (unit: see `density`).
+      train_clear_radius_m: obstacle-free disc around every training start and goal.
+      train_yaw_max_rad: psi_max of the random scene rotation psi ~ U(-psi_max, psi_max) (paper Sec. III-F).
     """
 
     layout: str = "circle-swap"
@@ -54,6 +62,14 @@ class SceneConfig:
     yaw_rad: float = 0.0
     drone_radius_m: float = 0.15
     seed: int = 0
+    ring_radius_per_sqrt_agent_m: float = 2.55
+    train_group_size: Tuple[int, int] = (4, 8)
+    train_side_distance_m: Tuple[float, float] = (10.0, 20.0)
+    train_drone_gap_m: Tuple[float, float] = (1.0, 2.0)
+    train_altitude_m: Tuple[float, float] = (1.0, 3.0)
+    train_density: Tuple[float, float] = (0.5, 2.5)
+    train_clear_radius_m: float = 1.0
+    train_yaw_max_rad: float = 0.75
 
     def __post_init__(self):
         c = "SceneConfig"
@@ -69,6 +85,20 @@ class SceneConfig:
         _check(0 < lo <= hi, c, "obstacle_radius_m", f"must satisfy 0 < min <= max, got {self.obstacle_radius_m}")
         _check(0.0 <= self.dynamic_fraction <= 1.0, c, "dynamic_fraction", "must lie in [0, 1]")
         _check(self.drone_radius_m > 0, c, "drone_radius_m", "must be > 0")
+        _check(self.min_ring_radius_m > 0, c, "min_ring_radius_m", f"must be > 0, got {self.min_ring_radius_m}")
+        _check(self.ring_radius_per_sqrt_agent_m > 0, c, "ring_radius_per_sqrt_agent_m", "must be > 0")
+        _check(self.layer_gap_m > 0, c, "layer_gap_m", f"must be > 0, got {self.layer_gap_m}")
+        _check(self.clear_radius_m >= 0, c, "clear_radius_m", f"must be >= 0, got {self.clear_radius_m}")
+        g_lo, g_hi = self.train_group_size
+        _check(isinstance(g_lo, int) and isinstance(g_hi, int) and 1 <= g_lo <= g_hi, c, "train_group_size",
+               f"must be integers with 1 <= min <= max, got {self.train_group_size}")
+        for name in ("train_side_distance_m", "train_drone_gap_m", "train_altitude_m"):
+            lo, hi = getattr(self, name)
+            _check(0 < lo <= hi, c, name, f"must satisfy 0 < min <= max, got {(lo, hi)}")
+        lo, hi = self.train_density
+        _check(0 <= lo <= hi, c, "train_density", f"must satisfy 0 <= min <= max, got {(lo, hi)}")
+        _check(self.train_clear_radius_m >= 0, c, "train_clear_radius_m", "must be >= 0")
+        _check(self.train_yaw_max_rad >= 0, c, "train_yaw_max_rad", "must be >= 0")
 
 
 @dataclasses.dataclass(frozen=True)

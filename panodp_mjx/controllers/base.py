@@ -102,6 +102,5 @@ def _load_all() -> None:
 
 def goal_velocity_w(obs: Observation) -> jax.Array:
     """Speed-clamped goal-directed velocity command (N, 3), world frame."""
-    delta = obs.goal_w - obs.pos_w
-    dist = jnp.linalg.norm(delta, axis=-1, keepdims=True)
-    return delta / jnp.maximum(dist, 1e-6) * jnp.minimum(dist, obs.v_max[:, None])
+    from panodp_mjx.observation import goal_command_w
+    return goal_command_w(obs.pos_w, obs.goal_w, obs.v_max)

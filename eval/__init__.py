@@ -1,0 +1,1 @@
+"""Evaluation drivers: episodes, stress benchmark, occlusion study, rendering."""

@@ -1,0 +1,186 @@
+"""The `panodp` console script: scene, depth, eval, train, bench, render."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from panodp_mjx.errors import PanoDPError
+
+
+def _positive_int(name):
+    def parse(s):
+        try:
+            v = int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {s!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
+        return v
+    return parse
+
+
+def _nonneg_float(name):
+    def parse(s):
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
+        if v < 0:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {v}")
+        return v
+    return parse
+
+
+def _speed(s):
+    if s in ("rand", "random"):
+        return None
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--speed must be a number (m/s) or 'rand', got {s!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"--speed must be > 0, got {v}")
+    return v
+
+
+def _add_scene_args(p, agents_default=64):
+    p.add_argument("--layout", default="circle-swap", choices=["circle-swap", "bamboo"], help="scene layout")
+    p.add_argument("--agents", type=_positive_int("--agents"), default=agents_default, help="number of drones N")
+    p.add_argument("--density", type=_nonneg_float("--density"), default=1.0,
+                   help="obstacle density rho_obs (spheres per 20 m^2 of crossing disc, docs/BENCHMARK.md)")
+    p.add_argument("--seed", type=int, default=0, help="scene seed")
+    p.add_argument("--obstacles", default=None, metavar="F.xml", help="merge the obstacle geoms of this MJCF file")
+    p.add_argument("--dynamic", type=_nonneg_float("--dynamic"), default=0.0,
+                   help="fraction of obstacles that move (mocap)")
+
+
+def cmd_scene(a) -> int:
+    from panodp_mjx import scene
+    from panodp_mjx.config import SceneConfig
+    cfg = SceneConfig(layout=a.layout, n_agents=a.agents, density=a.density, seed=a.seed, dynamic_fraction=a.dynamic,
+                      yaw_rad=a.yaw)
+    world = scene.make_scene(cfg, obstacles_xml=a.obstacles)
+    scene.write_scene(world, a.out)
+    info = world.info
+    print(f"wrote {a.out}: {info.n_drones} drones, {len(info.obstacle_geom)} obstacles")
+    return 0
+
+
+def cmd_depth(a) -> int:
+    from panodp_mjx import depth_export
+    path = depth_export.export_depth(a.scene, a.agent, a.out)
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_eval(a) -> int:
+    from eval import episode
+    from panodp_mjx.config import EvalConfig
+    kwargs = {"checkpoint": a.checkpoint} if a.checkpoint else {}
+    ev = EvalConfig(episode_s=a.episode_s)
+    result = episode.evaluate(a.controller, n_agents=a.agents, density=a.density, speed=a.speed, maps=a.maps,
+                              seed=a.seed, layout=a.layout, obstacles_xml=a.obstacles, controller_kwargs=kwargs,
+                              ev=ev, dynamic_fraction=a.dynamic, progress=not a.quiet)
+    print(f"controller={a.controller} layout={a.layout} N={a.agents} rho={a.density} "
+          f"speed={'U[0.75,3.25]' if a.speed is None else a.speed} maps={a.maps} seed={a.seed} "
+          f"device={result['config']['device']}")
+    print(episode.format_table(result))
+    if a.json:
+        os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
+        episode.write_json(result, a.json)
+        print(f"wrote {a.json}")
+    return 0
+
+
+def cmd_train(a) -> int:
+    from train import trainer
+    return trainer.main(a)
+
+
+def cmd_bench(a) -> int:
+    from eval import stress
+    return stress.main(a)
+
+
+def cmd_render(a) -> int:
+    from eval import render
+    return render.main(a)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from panodp_mjx.controllers.base import CONTROLLER_NAMES
+    p = argparse.ArgumentParser(prog="panodp", description=__doc__)
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    s = sub.add_parser("scene", help="write a generated scene as self-contained MJCF")
+    _add_scene_args(s)
+    s.add_argument("--yaw", type=float, default=0.0, help="rotate the whole scene about z (rad)")
+    s.add_argument("--out", required=True, help="output .xml")
+    s.set_defaults(fn=cmd_scene)
+
+    s = sub.add_parser("depth", help="one drone's four depth images and panorama from a scene file")
+    s.add_argument("--scene", required=True, help="scene .xml (from `panodp scene` or hand-written)")
+    s.add_argument("--agent", type=int, default=0, help="drone index I (body drone_I)")
+    s.add_argument("--out", required=True, help="output .npz")
+    s.set_defaults(fn=cmd_depth)
+
+    s = sub.add_parser("eval", help="circle-swap evaluation of a controller")
+    s.add_argument("--controller", required=True, choices=list(CONTROLLER_NAMES))
+    _add_scene_args(s)
+    s.add_argument("--speed", type=_speed, default=None, help="drone speed m/s, or 'rand' = U[0.75, 3.25]")
+    s.add_argument("--maps", type=_positive_int("--maps"), default=3)
+    s.add_argument("--episode-s", type=float, default=None, help="episode length (s); default 1.6 * 2R / v_min")
+    s.add_argument("--checkpoint", default=None, help="policy checkpoint (panodp/dpd); default: shipped")
+    s.add_argument("--json", default=None, help="write results JSON here")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(fn=cmd_eval)
+
+    s = sub.add_parser("train", help="train a policy by back-propagation through MJX")
+    s.add_argument("--config", required=True, help="config name in train/configs or a YAML path")
+    s.add_argument("--out", default=None, help="run directory (checkpoints, log, curves)")
+    s.add_argument("--iters", type=int, default=None, help="stop after this many iterations in total")
+    s.add_argument("--minutes", type=float, default=None, help="stop after this many wall minutes")
+    s.add_argument("--resume", default=None, help="resume the run in this directory")
+    s.set_defaults(fn=cmd_train)
+
+    s = sub.add_parser("bench", help="benchmarks: stress | occlusion")
+    s.add_argument("which", choices=["stress", "occlusion"])
+    s.add_argument("--quick", action="store_true", help="CPU-sized subset")
+    s.add_argument("--out", default="eval/results", help="results directory")
+    s.add_argument("--methods", default=None, help="comma-separated controller names (default: all)")
+    s.set_defaults(fn=cmd_bench)
+
+    s = sub.add_parser("render", help="offscreen MP4 of an episode")
+    _add_scene_args(s, agents_default=16)
+    s.add_argument("--scene", default=None, help="render this scene file instead of generating one")
+    s.add_argument("--controller", default="goal", choices=list(CONTROLLER_NAMES))
+    s.add_argument("--checkpoint", default=None)
+    s.add_argument("--speed", type=_speed, default=2.0)
+    s.add_argument("--view", default="overhead", choices=["overhead", "chase"])
+    s.add_argument("--agent", type=int, default=0, help="drone followed by the chase view")
+    s.add_argument("--episode-s", type=float, default=None)
+    s.add_argument("--width", type=int, default=640)
+    s.add_argument("--height", type=int, default=480)
+    s.add_argument("--fps", type=int, default=15)
+    s.add_argument("--out", required=True, help="output .mp4 (or .gif)")
+    s.set_defaults(fn=cmd_render)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.fn(args) or 0)
+    except PanoDPError as e:
+        print(f"panodp {args.cmd}: error: {e}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as e:
+        print(f"panodp {args.cmd}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

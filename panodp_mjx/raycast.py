@@ -1,0 +1,527 @@
+"""Batched, culled depth ray casting against one MJX world, consistent with ``mujoco.mj_ray``.
+
+Frames and units: every position and direction is in the world frame (m); rays are ``origin_w + x * dir_w`` with
+unit ``dir_w`` and ``x`` the distance along the ray (m). A ray that hits nothing within ``d_max`` reads ``d_max``.
+
+Design (one world; vmap over worlds outside):
+
+* **Static geom table** (`SensedGeoms`, NumPy, built once): the geoms the sensor sees (``mj_ray``'s filters:
+  geom group flags and visibility (alpha) from the host model), grouped by geom type, each with the index of the
+  drone that owns it (drone i's proxy and every geom on drone i's body → i; -1 otherwise). Traced code never
+  branches on data: the groups are Python-level loops over static index arrays.
+* **Planes** (the floor) are intersected analytically with every ray, never culled.
+* **Culling** (per drone and per ray *bundle*, e.g. one camera): of each type group, only the K =
+  ``max_candidates`` geoms with the smallest surface distance (centre distance − bounding radius) are ray-tested,
+  keeping only geoms that are not the drone's own, lie within ``d_max`` of the origin and whose bounding sphere
+  intersects the bundle's cone (axis = mean ray direction, half angle = largest ray angle to it; a conservative
+  test). Selection is ``jax.lax.top_k``.
+  *Approximation*: a geom beyond the K nearest candidates of its type (for that drone and bundle) is invisible.
+  When K >= the number of sensed geoms of every type the result is exact.
+* **Intersection**: the K candidates of a type are visited in blocks of ``cand_block`` by ``lax.scan`` keeping a
+  running minimum, so at most (drones × rays × cand_block) distances exist at once; drones can further be processed
+  in chunks of ``chunk`` by ``lax.map``. The per-type ray math follows MJX's ``ray.py`` (``mjx._src.ray.ray_geom``
+  is the reference) in a numerically steadier form (the discriminant from the closest-approach point) so float32
+  agrees with MuJoCo's float64 ``mj_ray``.
+
+Depth is an input to the policy, not a differentiable path: every input is ``stop_gradient``ed here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from panodp_mjx.cameras import camera_dirs_b
+from panodp_mjx.config import SensorConfig
+from panodp_mjx.errors import SceneError
+from panodp_mjx.world import WorldInfo
+
+GeomType = mujoco.mjtGeom
+MINVAL = mujoco.mjMINVAL  # MuJoCo's "zero" for divisions and discriminants
+N_GROUPS = mujoco.mjNGROUP
+# Types whose geoms are culled and ray-tested, in evaluation order. Planes are handled apart (never culled).
+PLANE, SPHERE, CAPSULE, ELLIPSOID, BOX = (int(t) for t in (
+    GeomType.mjGEOM_PLANE, GeomType.mjGEOM_SPHERE, GeomType.mjGEOM_CAPSULE, GeomType.mjGEOM_ELLIPSOID,
+    GeomType.mjGEOM_BOX))
+SUPPORTED_TYPES = (PLANE, SPHERE, CAPSULE, ELLIPSOID, BOX)  # plain ints (compare with model.geom_type)
+NO_OWNER = -1
+CONE_MARGIN_RAD = 1e-3  # slack of the conservative bundle-cone test (float32 rounding of angles)
+FAR_M = 1e6  # cast_dense_mjx moves excluded geoms this far away (any hit there is beyond d_max)
+DEFAULT_CAND_BLOCK = 8
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Static geom table.
+
+
+def bounding_radius(geom_type: int, size):
+    """Radius (m) of a sphere about the geom centre enclosing the geom, from MuJoCo sizes ``size`` (..., 3).
+
+    Works on NumPy and JAX arrays (so per-world sizes of a batched model are honoured). Planes: +inf.
+    """
+    xp = jnp if isinstance(size, jax.Array) else np
+    if geom_type == SPHERE:
+        return size[..., 0]
+    if geom_type == CAPSULE:
+        return size[..., 0] + size[..., 1]
+    if geom_type == ELLIPSOID:
+        return xp.max(size, axis=-1)
+    if geom_type == BOX:
+        return xp.sqrt(xp.sum(size * size, axis=-1))
+    if geom_type == PLANE:
+        return xp.full(size.shape[:-1], xp.inf)
+    raise SceneError(f"bounding_radius: unsupported geom type {geom_type}")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class TypeGroup:
+    """The sensed geoms of one geom type.
+
+    Attributes:
+      geom_type: the ``mujoco.mjtGeom`` value.
+      geom_id: (G,) model geom ids.
+      owner: (G,) owning drone index, ``NO_OWNER`` (-1) for geoms that belong to no drone.
+      rbound: (G,) bounding radius (m) from the host model's sizes (informative: `cast` recomputes it from
+        ``mx.geom_size`` so per-world sizes are honoured).
+    """
+
+    geom_type: int
+    geom_id: np.ndarray
+    owner: np.ndarray
+    rbound: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.geom_id.shape[0])
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SensedGeoms:
+    """Static (NumPy) description of what a depth sensor sees in a world; built once by `from_model`.
+
+    Hashable and a leaf-less pytree, so it can be closed over, passed as a static argument or through vmap.
+
+    Attributes:
+      n_drones: drones of the world (rows of `cast`'s ``origin_w`` index them).
+      groups: one `TypeGroup` per supported type present (plane first), in `SUPPORTED_TYPES` order.
+      geom_owner: (ngeom,) owning drone of every model geom (-1: none), sensed or not.
+      geomgroup: the six group flags used.
+      ngeom: number of model geoms.
+    """
+
+    n_drones: int
+    groups: tuple
+    geom_owner: np.ndarray
+    geomgroup: tuple
+    ngeom: int
+
+    @classmethod
+    def from_model(cls, m: mujoco.MjModel, info: WorldInfo, sensor: SensorConfig) -> "SensedGeoms":
+        """Builds the table from a host model and its `WorldInfo`.
+
+        A geom is sensed when, as in ``mj_ray``, its group flag in ``sensor.geomgroup`` is set (group clamped to
+        0..5) and it is visible (geom alpha, or its material's alpha, nonzero). Sensed geoms of a type other than
+        plane / sphere / capsule / ellipsoid / box raise `SceneError` naming the geom.
+        """
+        owner = _geom_owner(m, info)
+        sensed = _sensed_mask(m, sensor.geomgroup)
+        for g in np.nonzero(sensed)[0]:
+            if int(m.geom_type[g]) not in SUPPORTED_TYPES:
+                name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(g)) or f"#{g}"
+                tname = mujoco.mjtGeom(int(m.geom_type[g])).name
+                raise SceneError(
+                    f"raycast: sensed geom {name!r} (id {g}) has type {tname}; supported: "
+                    f"{[mujoco.mjtGeom(t).name for t in SUPPORTED_TYPES]}. Put it in a group the sensor ignores or change its type.")
+        groups = []
+        for t in SUPPORTED_TYPES:
+            ids = np.nonzero(sensed & (m.geom_type == t))[0].astype(np.int32)
+            if ids.size:
+                groups.append(TypeGroup(geom_type=int(t), geom_id=ids, owner=owner[ids].astype(np.int32),
+                                        rbound=np.asarray(bounding_radius(int(t), m.geom_size[ids]), np.float64)))
+        return cls(n_drones=int(info.n_drones), groups=tuple(groups), geom_owner=owner.astype(np.int32),
+                   geomgroup=tuple(int(f) for f in sensor.geomgroup), ngeom=int(m.ngeom))
+
+    def group(self, geom_type: int) -> TypeGroup | None:
+        """The group of `geom_type`, or None if no sensed geom has that type."""
+        for g in self.groups:
+            if g.geom_type == geom_type:
+                return g
+        return None
+
+    @property
+    def n_sensed(self) -> int:
+        return sum(g.size for g in self.groups)
+
+    def _key(self) -> tuple:
+        return (self.n_drones, self.geomgroup, self.ngeom, self.geom_owner.tobytes(),
+                tuple((g.geom_type, g.geom_id.tobytes()) for g in self.groups))
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, SensedGeoms) and self._key() == other._key()
+
+
+jax.tree_util.register_static(SensedGeoms)
+
+
+def _geom_owner(m: mujoco.MjModel, info: WorldInfo) -> np.ndarray:
+    """(ngeom,) drone index owning each geom: drone i's proxy and any geom on drone i's body → i, else -1."""
+    owner = np.full(m.ngeom, NO_OWNER, np.int64)
+    for i, body in enumerate(np.asarray(info.drone_body)):
+        owner[m.geom_bodyid == body] = i
+    for i, g in enumerate(np.asarray(info.drone_geom)):
+        owner[g] = i
+    return owner
+
+
+def _sensed_mask(m: mujoco.MjModel, geomgroup: Sequence[int]) -> np.ndarray:
+    """(ngeom,) bool: geoms ``mj_ray`` would test for this group mask (visibility + group; bodies aside)."""
+    flags = np.asarray(geomgroup, bool)
+    group = np.clip(m.geom_group, 0, N_GROUPS - 1)
+    matid = m.geom_matid
+    alpha = np.where(matid >= 0, m.mat_rgba[np.maximum(matid, 0), 3] if m.nmat else 0.0, m.geom_rgba[:, 3])
+    return flags[group] & (alpha != 0)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Per-type ray math in local geom frames (elementwise, broadcasting over any leading axes).
+# p: ray origin in the geom frame (..., 3); v: ray direction in the geom frame (..., 3); size: MuJoCo sizes
+# (..., 3). Each returns the distance (in units of |v|) to the first surface point with x >= 0, or +inf.
+
+
+def _dot(a, b):
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def _roots(t, h2):
+    """Roots t -/+ sqrt(h2) of a quadratic given its vertex t and squared half-gap h2; +inf if h2 < 0 or root < 0."""
+    h = jnp.sqrt(jnp.maximum(h2, 0.0))
+    real = h2 >= 0.0
+    x0, x1 = t - h, t + h
+    return jnp.where(real & (x0 >= 0), x0, jnp.inf), jnp.where(real & (x1 >= 0), x1, jnp.inf)
+
+
+def _quadric_roots(p, v, inv_scale2):
+    """Roots of sum_j inv_scale2_j (p_j + x v_j)^2 = 1 via the closest-approach point (no cancellation in h2)."""
+    a = _dot(v * inv_scale2, v)
+    a_safe = jnp.where(a > MINVAL, a, 1.0)
+    t = -_dot(p * inv_scale2, v) / a_safe
+    q = p + t[..., None] * v
+    h2 = (1.0 - _dot(q * inv_scale2, q)) / a_safe
+    return _roots(t, jnp.where(a > MINVAL, h2, -1.0))
+
+
+def _first(x0, x1):
+    return jnp.where(jnp.isinf(x0), x1, x0)
+
+
+def hit_sphere(p, v, size):
+    """Sphere of radius size[0] at the origin (rotation-invariant: world-frame p, v are fine)."""
+    r = size[..., 0]
+    a = _dot(v, v)
+    t = -_dot(p, v) / a
+    q = p + t[..., None] * v
+    h2 = (r * r - _dot(q, q)) / a
+    return _first(*_roots(t, h2))
+
+
+def hit_ellipsoid(p, v, size):
+    """Axis-aligned ellipsoid with semi-axes size[0:3]."""
+    inv2 = 1.0 / jnp.square(jnp.where(size > 0, size, MINVAL))
+    return _first(*_quadric_roots(p, v, inv2))
+
+
+def hit_capsule(p, v, size):
+    """Capsule along z: radius size[0], cylinder half length size[1] (MJX's case order, same result)."""
+    r, h = size[..., 0], size[..., 1]
+    pxy = p * jnp.array([1.0, 1.0, 0.0], p.dtype)
+    vxy = v * jnp.array([1.0, 1.0, 0.0], v.dtype)
+    inv_r2 = (1.0 / (r * r))[..., None]
+    x = _first(*_quadric_roots(pxy, vxy, inv_r2))
+    x = jnp.where(jnp.abs(p[..., 2] + jnp.where(jnp.isinf(x), 0.0, x) * v[..., 2]) <= h, x, jnp.inf)
+    for side in (1.0, -1.0):
+        dif = p - jnp.stack([jnp.zeros_like(h), jnp.zeros_like(h), side * h], axis=-1)
+        for xc in _quadric_roots(dif, v, inv_r2):
+            z = p[..., 2] + jnp.where(jnp.isinf(xc), 0.0, xc) * v[..., 2]
+            on_cap = side * z >= h
+            x = jnp.where(on_cap & (xc < x), xc, x)
+    return x
+
+
+def hit_box(p, v, size):
+    """Box with half extents size[0:3] (slab form of MJX's six-face test)."""
+    v_safe = v + MINVAL * (v == 0)
+    t1 = (-size - p) / v_safe
+    t2 = (size - p) / v_safe
+    t_near = jnp.max(jnp.minimum(t1, t2), axis=-1)
+    t_far = jnp.min(jnp.maximum(t1, t2), axis=-1)
+    hit = (t_near <= t_far) & (t_far >= 0)
+    return jnp.where(hit, jnp.where(t_near >= 0, t_near, t_far), jnp.inf)
+
+
+def hit_plane(p, v, size):
+    """Plane z = 0 seen from its front (+z) side; size[0:2] > 0 bounds a rectangle, <= 0 means infinite."""
+    vz_safe = v[..., 2] + MINVAL * (v[..., 2] == 0)
+    x = -p[..., 2] / vz_safe
+    valid = (v[..., 2] <= -MINVAL) & (x >= 0)
+    xy = p[..., 0:2] + jnp.where(valid, x, 0.0)[..., None] * v[..., 0:2]
+    valid &= jnp.all((size[..., 0:2] <= 0) | (jnp.abs(xy) <= size[..., 0:2]), axis=-1)
+    return jnp.where(valid, x, jnp.inf)
+
+
+HIT_FN = {PLANE: hit_plane, SPHERE: hit_sphere, CAPSULE: hit_capsule, ELLIPSOID: hit_ellipsoid, BOX: hit_box}
+ROTATION_INVARIANT = (SPHERE,)
+
+
+def _to_local(xmat, vec):
+    """R^T vec for rotations xmat (..., 3, 3) (columns = local axes in world) and vectors vec (..., 3)."""
+    return vec[..., 0:1] * xmat[..., 0, :] + vec[..., 1:2] * xmat[..., 1, :] + vec[..., 2:3] * xmat[..., 2, :]
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Culling.
+
+
+def bundle_cones(dirs_w):
+    """Cone enclosing each ray bundle: axis (..., 3) = normalised mean direction, half angle (...,) in rad.
+
+    Args:
+      dirs_w: (..., R, 3) unit ray directions (world frame).
+    """
+    s = jnp.sum(dirs_w, axis=-2)
+    n = jnp.linalg.norm(s, axis=-1, keepdims=True)
+    fallback = jnp.zeros_like(s).at[..., 0].set(1.0)
+    axis = jnp.where(n > MINVAL, s / jnp.where(n > MINVAL, n, 1.0), fallback)
+    cos_min = jnp.min(_dot(dirs_w, axis[..., None, :]), axis=-1)
+    return axis, jnp.arccos(jnp.clip(cos_min, -1.0, 1.0))
+
+
+def select_candidates(center_w, rbound, owner, origin_w, self_index, axis_w, half_angle, d_max, k):
+    """Indices of the k geoms of one type group each (drone, bundle) must test, nearest surface first.
+
+    A geom qualifies for drone n, bundle b when it is not owned by ``self_index[n]``, its bounding sphere comes
+    within ``d_max`` of the origin and intersects the bundle's cone (or contains the origin).
+
+    Args:
+      center_w: (G, 3) geom centres (world, m).  rbound: (G,) bounding radii (m).  owner: (G,) owning drone.
+      origin_w: (n, 3) ray origins.  self_index: (n,) drone index of each origin.
+      axis_w: (n, B, 3) bundle axes.  half_angle: (n, B) bundle half angles (rad).
+      d_max: range (m).  k: static number of candidates, <= G.
+
+    Returns:
+      idx (n, B, k) int32 into the group, valid (n, B, k) bool.
+    """
+    rel = center_w[None, :, :] - origin_w[:, None, :]  # (n, G, 3)
+    dist = jnp.sqrt(_dot(rel, rel))
+    surf = dist - rbound[None, :]
+    ok = (surf <= d_max) & (jnp.asarray(owner)[None, :] != self_index[:, None])  # (n, G)
+    inside = dist <= rbound[None, :]
+    dist_safe = jnp.where(inside, 1.0, dist)
+    cos_c = jnp.einsum("ngj,nbj->nbg", rel, axis_w) / dist_safe[:, None, :]
+    ang_c = jnp.arccos(jnp.clip(cos_c, -1.0, 1.0))  # (n, B, G)
+    ang_r = jnp.arcsin(jnp.clip(rbound[None, :] / dist_safe, 0.0, 1.0))  # (n, G)
+    in_cone = inside[:, None, :] | (ang_c <= half_angle[..., None] + ang_r[:, None, :] + CONE_MARGIN_RAD)
+    ok = ok[:, None, :] & in_cone
+    score, idx = jax.lax.top_k(jnp.where(ok, -surf[:, None, :], -jnp.inf), k)
+    return idx.astype(jnp.int32), score > -jnp.inf
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Casting.
+
+
+def _world_arrays(geoms: SensedGeoms, mx: mjx.Model, d: mjx.Data):
+    """Per type group: centres (G,3), rotations (G,3,3), sizes (G,3), bounding radii (G,) of this world."""
+    out = []
+    for g in geoms.groups:
+        size = mx.geom_size[g.geom_id]
+        out.append((jax.lax.stop_gradient(d.geom_xpos[g.geom_id]), jax.lax.stop_gradient(d.geom_xmat[g.geom_id]),
+                    jax.lax.stop_gradient(size), jax.lax.stop_gradient(bounding_radius(g.geom_type, size))))
+    return out
+
+
+def _planes_min(group: TypeGroup, arrays, origin_w, dirs_w, self_index):
+    """(n, B, R) nearest plane hit (inf: none); planes are never culled."""
+    center, xmat, size, _ = arrays
+    p = _to_local(xmat[None], origin_w[:, None, :] - center[None])  # (n, P, 3)
+    v = _to_local(xmat[None, None, None], dirs_w[..., None, :])  # (n, B, R, P, 3)
+    x = HIT_FN[group.geom_type](p[:, None, None], v, size[None, None, None])
+    own = jnp.asarray(group.owner)[None, :] == self_index[:, None]  # (n, P)
+    return jnp.min(jnp.where(own[:, None, None, :], jnp.inf, x), axis=-1)
+
+
+def _candidates_min(group: TypeGroup, arrays, origin_w, dirs_w, self_index, axis_w, half, d_max, k, cand_block,
+                    running):
+    """Lowers `running` (n, B, R) by the hits of group's K culled candidates, visited in blocks by lax.scan."""
+    center, xmat, size, rbound = arrays
+    k = min(k, group.size)
+    idx, valid = select_candidates(center, rbound, group.owner, origin_w, self_index, axis_w, half, d_max, k)
+    block = max(1, min(cand_block, k))
+    n_blocks = -(-k // block)
+    pad = n_blocks * block - k
+    if pad:
+        idx = jnp.pad(idx, ((0, 0), (0, 0), (0, pad)))
+        valid = jnp.pad(valid, ((0, 0), (0, 0), (0, pad)))
+    rel = center[idx] - origin_w[:, None, None, :]  # (n, B, K, 3): centre - origin
+    rotated = group.geom_type not in ROTATION_INVARIANT
+    c_xmat = xmat[idx] if rotated else jnp.zeros(idx.shape + (0,), rel.dtype)
+    p_local = _to_local(c_xmat, -rel) if rotated else -rel
+    c_size = size[idx]
+    hit = HIT_FN[group.geom_type]
+
+    def split(a):  # (n, B, K, ...) -> (n_blocks, n, B, block, ...)
+        a = a.reshape(a.shape[:2] + (n_blocks, block) + a.shape[3:])
+        return jnp.moveaxis(a, 2, 0)
+
+    def body(run, blk):
+        p_b, m_b, s_b, ok_b = blk
+        v = dirs_w[..., :, None, :]  # (n, B, R, 1, 3)
+        if rotated:
+            v = _to_local(m_b[:, :, None], v)  # (n, B, R, block, 3)
+        x = hit(p_b[:, :, None], v, s_b[:, :, None])  # (n, B, R, block)
+        x = jnp.where(ok_b[:, :, None, :], x, jnp.inf)
+        return jnp.minimum(run, jnp.min(x, axis=-1)), None
+
+    xs = (split(p_local), split(c_xmat), split(c_size), split(valid))
+    if n_blocks == 1:
+        return body(running, jax.tree.map(lambda a: a[0], xs))[0]
+    return jax.lax.scan(body, running, xs)[0]
+
+
+def _cast_drones(geoms, arrays, origin_w, dirs_w, self_index, d_max, k, cand_block):
+    """cast() for a set of n drones with bundles: dirs_w (n, B, R, 3) -> (n, B, R)."""
+    running = jnp.full(dirs_w.shape[:-1], d_max, dirs_w.dtype)
+    axis_w, half = bundle_cones(dirs_w)
+    for group, arr in zip(geoms.groups, arrays):
+        if group.geom_type == PLANE:
+            running = jnp.minimum(running, _planes_min(group, arr, origin_w, dirs_w, self_index))
+        else:
+            running = _candidates_min(group, arr, origin_w, dirs_w, self_index, axis_w, half, d_max, k,
+                                      cand_block, running)
+    return running
+
+
+def cast(
+    geoms: SensedGeoms,
+    mx: mjx.Model,
+    d: mjx.Data,
+    origin_w: jax.Array,
+    dirs_w: jax.Array,
+    d_max: float,
+    max_candidates: int,
+    chunk: int = 0,
+    *,
+    self_index: jax.Array | None = None,
+    cand_block: int = DEFAULT_CAND_BLOCK,
+) -> jax.Array:
+    """Distance (m) along each unit ray to the first sensed geom, ``d_max`` where none is hit within ``d_max``.
+
+    Geom poses come from ``d.geom_xpos`` / ``d.geom_xmat`` (run kinematics first) and sizes from
+    ``mx.geom_size`` (a batched model with per-world sizes works under vmap). The rays of drone ``self_index[n]``
+    ignore that drone's geoms. Equivalent to ``mujoco.mj_ray`` with ``bodyexclude`` = the drone's body and the
+    sensor's geomgroup, up to the culling approximation (module docstring; exact when ``max_candidates`` >= the
+    size of every type group).
+
+    Args:
+      geoms: static geom table of this world's model.
+      mx, d: the world's MJX model and data.
+      origin_w: (N, 3) ray origins, world frame (m).
+      dirs_w: (N, R, 3) unit directions, or (N, B, R, 3) for B bundles (e.g. cameras) culled separately.
+      d_max: range (m).
+      max_candidates: K, geoms ray-tested per drone, bundle and geom type.
+      chunk: drones per ``lax.map`` chunk (bounds memory); 0 = all at once.
+      self_index: (N,) drone index of each origin row; default ``arange(N)`` (row n = drone n).
+      cand_block: candidates tested per scan step (memory ∝ N·R·cand_block).
+
+    Returns:
+      (N, R) or (N, B, R) distances, ``dirs_w``'s dtype, no gradient.
+    """
+    origin_w = jax.lax.stop_gradient(jnp.asarray(origin_w))
+    dirs_w = jax.lax.stop_gradient(jnp.asarray(dirs_w))
+    bundled = dirs_w.ndim == 4
+    if not bundled:
+        dirs_w = dirs_w[:, None]
+    n = origin_w.shape[0]
+    if self_index is None:
+        self_index = jnp.arange(n, dtype=jnp.int32)
+    self_index = jnp.asarray(self_index, jnp.int32)
+    arrays = _world_arrays(geoms, mx, d)
+
+    def run(o, v, s):
+        return _cast_drones(geoms, arrays, o, v, s, d_max, max_candidates, cand_block)
+
+    if chunk <= 0 or chunk >= n:
+        out = run(origin_w, dirs_w, self_index)
+    else:
+        n_chunks = -(-n // chunk)
+        pad = n_chunks * chunk - n
+
+        def chunked(a):
+            a = jnp.concatenate([a, jnp.repeat(a[-1:], pad, axis=0)]) if pad else a
+            return a.reshape((n_chunks, chunk) + a.shape[1:])
+
+        out = jax.lax.map(lambda xs: run(*xs), (chunked(origin_w), chunked(dirs_w), chunked(self_index)))
+        out = out.reshape((n_chunks * chunk,) + out.shape[2:])[:n]
+    return out if bundled else out[:, 0]
+
+
+def sense_depth(geoms: SensedGeoms, mx: mjx.Model, d: mjx.Data, origin_w: jax.Array, R_wb: jax.Array,
+                sensor: SensorConfig, cand_block: int = DEFAULT_CAND_BLOCK) -> jax.Array:
+    """Depth images (N, C, H0, W0) in m of every drone's cameras (each camera is one culling bundle).
+
+    Args:
+      geoms, mx, d: as for `cast`.
+      origin_w: (N, 3) camera centres (drone positions), world frame.
+      R_wb: (N, 3, 3) body-to-world rotations.
+      sensor: cameras, range, K (``max_candidates``) and chunk (``drone_chunk``).
+    """
+    dirs_b = jnp.asarray(camera_dirs_b(sensor))  # (C, H0, W0, 3)
+    c, h, w, _ = dirs_b.shape
+    dirs_w = jnp.einsum("nij,crj->ncri", jax.lax.stop_gradient(R_wb).astype(dirs_b.dtype),
+                        dirs_b.reshape(c, h * w, 3))
+    depth = cast(geoms, mx, d, origin_w, dirs_w, sensor.d_max_m, sensor.max_candidates, sensor.drone_chunk,
+                 cand_block=cand_block)
+    return depth.reshape(-1, c, h, w)
+
+
+def cast_dense_mjx(mx: mjx.Model, d: mjx.Data, origin_w: jax.Array, dirs_w: jax.Array, d_max: float,
+                   geomgroup: Sequence[int], geom_owner: np.ndarray, self_index: np.ndarray | None = None):
+    """Dense reference (benchmarks/tests only): ``vmap(mjx.ray)`` over every ray and every geom.
+
+    ``mjx.ray``'s ``bodyexclude`` must be static, so drone n's own geoms (``geom_owner == self_index[n]``) are
+    excluded by moving them `FAR_M` along their local z axis in a per-drone copy of ``d.geom_xpos``.
+
+    Args:
+      origin_w: (N, 3); dirs_w: (N, R, 3) unit; d_max: range (m); geomgroup: six flags;
+      geom_owner: (ngeom,) owning drone per geom (`SensedGeoms.geom_owner`); self_index: (N,) default arange.
+
+    Returns:
+      (N, R) distances clamped to d_max.
+    """
+    n = origin_w.shape[0]
+    self_index = np.arange(n) if self_index is None else np.asarray(self_index)
+    own = jnp.asarray(np.asarray(geom_owner)[None, :] == self_index[:, None])  # (N, ngeom)
+    geomgroup = tuple(int(f) for f in geomgroup)
+
+    def per_drone(own_n, o, dirs):
+        xpos = jnp.where(own_n[:, None], d.geom_xpos + FAR_M * d.geom_xmat[:, :, 2], d.geom_xpos)
+        d_n = d.replace(geom_xpos=xpos)
+        dist, _ = jax.vmap(lambda v: mjx.ray(mx, d_n, o, v, geomgroup=geomgroup))(dirs)
+        return jnp.where(dist < 0, d_max, jnp.minimum(dist, d_max))
+
+    return jax.vmap(per_drone)(own, jnp.asarray(origin_w), jnp.asarray(dirs_w))
+
+
+__all__ = [
+    "SensedGeoms", "TypeGroup", "bounding_radius", "bundle_cones", "select_candidates", "cast", "sense_depth",
+    "cast_dense_mjx", "hit_plane", "hit_sphere", "hit_capsule", "hit_ellipsoid", "hit_box",
+]

@@ -1,0 +1,239 @@
+"""Policy network variants (shapes, parameter counts, circular equivariance, memory) and the loss terms."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from panodp_mjx import losses as L
+from panodp_mjx import policy as P
+from panodp_mjx.config import PanoramaConfig
+from panodp_mjx.errors import ConfigError
+
+B = 3
+
+
+@pytest.fixture(scope="module")
+def nets():
+    out = {}
+    for i, v in enumerate(P.VARIANTS):
+        cfg = P.policy_config(v)
+        out[v] = (cfg, P.init_params(cfg, jax.random.PRNGKey(i)))
+    return out
+
+
+def _inputs(cfg, seed=0, batch=B):
+    k1, k2 = jax.random.split(jax.random.PRNGKey(seed))
+    img = jax.random.uniform(k1, (batch,) + cfg.input_hw, minval=-0.5, maxval=9.4)
+    state = jax.random.normal(k2, (batch, P.STATE_DIM))
+    return img, state
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Config.
+
+
+def test_default_configs():
+    assert P.policy_config("panodp").input_hw == (12, 64)
+    assert P.policy_config("dpd").input_hw == (12, 16)
+    for v in P.VARIANTS:
+        assert P.PolicyConfig(variant=v) == P.policy_config(v)
+        assert P.policy_config(v).n_features == (301 if v == "concat_mlp" else 1024)
+    assert P.policy_config("panodp").azimuth_stride == 8
+    small = P.policy_config("panodp", pano=PanoramaConfig(height=24, width=128, pool=(2, 2)))
+    assert small.input_hw == (12, 64)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(variant="cnn"), "variant"),
+    (dict(hidden=0), "hidden"),
+    (dict(leaky_slope=1.5), "leaky_slope"),
+    (dict(conv_channels=(32, 64)), "conv_kernels"),
+    (dict(input_hw=(12, 60)), "conv_pad_w"),  # 60 columns are not divisible by the azimuth strides
+    (dict(input_hw=(2, 64)), "conv_kernels"),
+])
+def test_config_errors_name_field(kwargs, field):
+    with pytest.raises(ConfigError, match=f"PolicyConfig.{field}"):
+        P.PolicyConfig(**kwargs)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Network.
+
+
+def test_param_counts(nets):
+    counts = {v: P.param_count(p) for v, (_, p) in nets.items()}
+    print("\nparameter counts:", counts)
+    assert counts["dpd"] == 514_496  # the DPD reference network, exactly
+    assert abs(counts["panodp"] - 514_000) < 2_000
+    assert abs(counts["dpd"] - counts["panodp"]) / counts["panodp"] < 0.01
+    assert counts["no_circular"] == counts["panodp"]
+    assert abs(counts["concat_mlp"] - counts["panodp"]) / counts["panodp"] < 0.01
+    assert counts["no_gru"] == counts["panodp"] - P.param_count(nets["panodp"][1]["gru"]) + 192 * 193
+
+
+@pytest.mark.parametrize("variant", P.VARIANTS)
+def test_shapes_and_small_init(nets, variant):
+    cfg, params = nets[variant]
+    img, state = _inputs(cfg)
+    carry, acc, vel = P.apply(params, cfg, P.initial_carry(cfg, B), img, state)
+    assert carry.shape == (B, cfg.hidden) and acc.shape == (B, 3) and vel.shape == (B, 3)
+    assert carry.dtype == acc.dtype == vel.dtype == jnp.float32
+    assert float(jnp.max(jnp.abs(acc))) < 0.5  # output layer initialised at scale 0.01
+    # any leading batch shape
+    c2, a2, _ = P.apply(params, cfg, P.initial_carry(cfg, (1, B)), img[None], state[None])
+    assert c2.shape == (1, B, cfg.hidden)
+    np.testing.assert_allclose(a2[0], acc, atol=1e-6)
+
+
+def test_bad_input_shape_raises(nets):
+    cfg, params = nets["panodp"]
+    with pytest.raises(ValueError, match="image"):
+        P.apply(params, cfg, P.initial_carry(cfg, B), jnp.zeros((B, 12, 16)), jnp.zeros((B, 10)))
+
+
+def test_circular_equivariance(nets):
+    cfg, params = nets["panodp"]
+    img, _ = _inputs(cfg, seed=3)
+    s = cfg.azimuth_stride
+    f = P.features(params, cfg, img)
+    assert f.shape == (B, 1, 8, 128)
+    for k in (1, 3):
+        fr = P.features(params, cfg, jnp.roll(img, k * s, axis=-1))
+        np.testing.assert_allclose(fr, jnp.roll(f, k, axis=-2), rtol=1e-5, atol=1e-5)
+    # zero azimuth padding breaks it (same weights, same shapes)
+    zcfg = P.policy_config("no_circular")
+    fz = P.features(params, zcfg, img)
+    fzr = P.features(params, zcfg, jnp.roll(img, s, axis=-1))
+    assert float(jnp.max(jnp.abs(fzr - jnp.roll(fz, 1, axis=-2)))) > 1e-2
+
+
+def test_gru_memory_and_no_gru(nets):
+    cfg, params = nets["panodp"]
+    img, state = _inputs(cfg)
+    c0 = P.initial_carry(cfg, B)
+    c1, a1, _ = P.apply(params, cfg, c0, img, state)
+    c2, a2, _ = P.apply(params, cfg, c1, img, state)
+    assert float(jnp.max(jnp.abs(c1 - c0))) > 1e-3
+    assert float(jnp.max(jnp.abs(a2 - a1))) > 1e-7
+    ncfg, nparams = nets["no_gru"]
+    rand = jax.random.normal(jax.random.PRNGKey(5), c0.shape)
+    n0 = P.apply(nparams, ncfg, c0, img, state)
+    n1 = P.apply(nparams, ncfg, rand, img, state)
+    np.testing.assert_array_equal(n0[1], n1[1])
+    np.testing.assert_array_equal(n0[2], n1[2])
+    assert float(jnp.max(jnp.abs(n1[0]))) == 0.0
+
+
+def test_jit_grad_through_steps(nets):
+    cfg, params = nets["panodp"]
+    t = 3
+    k1, k2 = jax.random.split(jax.random.PRNGKey(7))
+    imgs = jax.random.uniform(k1, (t, B) + cfg.input_hw)
+    states = jax.random.normal(k2, (t, B, P.STATE_DIM))
+
+    @jax.jit
+    def loss(p):
+        def step(c, xs):
+            c, a, v = P.apply(p, cfg, c, *xs)
+            return c, jnp.sum(a ** 2) + jnp.sum(v ** 2)
+        _, ls = jax.lax.scan(step, P.initial_carry(cfg, B), (imgs, states))
+        return jnp.sum(ls)
+
+    val, g = jax.value_and_grad(loss)(params)
+    leaves = jax.tree_util.tree_leaves(g)
+    assert np.isfinite(float(val)) and all(bool(jnp.all(jnp.isfinite(x))) for x in leaves)
+    assert float(jnp.abs(g["encoder"]["conv0"]["kernel"]).sum()) > 0
+    assert float(jnp.abs(g["gru"]["hr"]["kernel"]).sum()) > 0  # carry path reached
+
+
+def test_reset_carry():
+    h = jnp.ones((4, 5))
+    out = P.reset_carry(h, jnp.array([True, False, True, False]))
+    np.testing.assert_array_equal(out, np.array([[0.0] * 5, [1.0] * 5, [0.0] * 5, [1.0] * 5]))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Losses.
+
+
+def _loss_inputs(t=6, b=2, **kw):
+    z3, z = jnp.zeros((t, b, 3)), jnp.zeros((t, b))
+    base = dict(vel_w=z3, vel_des_w=z3, vel_yaw=z3, vel_est_yaw=z3, accel_w=z3, dist_drone=z + 5.0,
+                v_app_drone=z, dist_obj=z + 5.0, v_app_obj=z, active=jnp.ones((b,), bool))
+    base.update(kw)
+    return L.LossInputs(**base)
+
+
+def test_smooth_l1_and_running_average():
+    np.testing.assert_allclose(L.smooth_l1(jnp.array([0.0, 0.5, 2.0, -3.0])), [0.0, 0.125, 1.5, 2.5])
+    np.testing.assert_allclose(L.smooth_l1(jnp.array(0.5), beta=2.0), 0.0625)
+    x = jax.random.normal(jax.random.PRNGKey(0), (40, 2, 3))
+    ref = np.stack([np.asarray(x)[max(0, k - 29):k + 1].mean(0) for k in range(40)])
+    np.testing.assert_allclose(L.running_average(x, 30), ref, rtol=1e-5, atol=1e-5)
+
+
+def test_velocity_term():
+    cfg = L.LossConfig()
+    v = jax.random.normal(jax.random.PRNGKey(1), (35, 2, 3))
+    inp = _loss_inputs(t=35, vel_w=v, vel_des_w=L.running_average(v, 30))
+    assert float(L.term_v(inp, cfg)) == pytest.approx(0.0, abs=1e-6)
+    g = jax.grad(lambda vv: L.term_v(inp.replace(vel_w=vv), cfg))(jnp.zeros_like(v))
+    assert bool(jnp.all(jnp.isfinite(g)))
+    # constant velocity error (3, 4, 0) -> |err| = 5 -> smooth-L1 = 4.5; error 0.6 along x -> 0.18
+    const = jnp.broadcast_to(jnp.array([3.0, 4.0, 0.0]), (35, 2, 3))
+    assert float(L.term_v(_loss_inputs(t=35, vel_w=const), cfg)) == pytest.approx(4.5)
+    small = jnp.broadcast_to(jnp.array([0.6, 0.0, 0.0]), (35, 2, 3))
+    assert float(L.term_v(_loss_inputs(t=35, vel_w=small), cfg)) == pytest.approx(0.18)
+
+
+def test_other_terms_and_total():
+    cfg, dt = L.LossConfig(), 1.0 / 15.0
+    t, b = 5, 2
+    acc = jnp.broadcast_to(jnp.array([1.0, 2.0, 2.0]), (t, b, 3))
+    inp = _loss_inputs(t=t, b=b, accel_w=acc, vel_yaw=jnp.ones((t, b, 3)),
+                       dist_drone=jnp.zeros((t, b)), v_app_drone=jnp.full((t, b), 2.0),
+                       dist_obj=jnp.full((t, b), 0.5), v_app_obj=jnp.full((t, b), 4.0))
+    total, terms = L.total_loss(inp, cfg, dt)
+    assert set(terms) == set(L.TERMS)
+    assert float(terms["jrk"]) == 0.0  # constant acceleration
+    assert float(terms["acc"]) == pytest.approx(9.0)
+    assert float(terms["v_hat"]) == pytest.approx(1.0)
+    assert float(terms["col"]) == pytest.approx(2.0 * np.log(2.0), rel=1e-6)
+    assert float(terms["obj"]) == pytest.approx(4.0 * 0.25)
+    expect = sum(cfg.weights()[k] * float(terms[k]) for k in L.TERMS)
+    assert float(total) == pytest.approx(expect, rel=1e-6)
+    # jerk of a ramp: (a_t - a_{t-1}) / dt = 1.5 along x -> |.|^2 = 2.25, also with a previous command
+    ramp = jnp.arange(t, dtype=jnp.float32)[:, None, None] * jnp.array([0.1, 0.0, 0.0]) + jnp.zeros((t, b, 3))
+    assert float(L.term_jrk(inp.replace(accel_w=ramp), 1 / 15.0)) == pytest.approx(2.25, rel=1e-5)
+    prev = jnp.array([[-0.1, 0.0, 0.0]] * b)
+    assert float(L.term_jrk(inp.replace(accel_w=ramp, accel_prev_w=prev), 1 / 15.0)) == pytest.approx(2.25, rel=1e-5)
+    # masking: an inactive drone with a huge value does not count
+    big = acc.at[:, 1].set(100.0)
+    masked = inp.replace(accel_w=big, active=jnp.array([True, False]))
+    assert float(L.term_acc(masked)) == pytest.approx(9.0)
+
+
+def test_table_metrics():
+    cfg, dt = L.LossConfig(), 0.5
+    t, b = 4, 2
+    vel = jnp.broadcast_to(jnp.array([3.0, 4.0, 0.0]), (t, b, 3))
+    acc = jnp.zeros((t, b, 3)).at[:, :, 0].set(jnp.array([0.0, 1.0, 3.0, 6.0])[:, None])
+    dist = jnp.ones((t, b)).at[2, 1].set(-0.1)  # drone 1 violates once
+    inp = _loss_inputs(t=t, b=b, vel_w=vel, accel_w=acc, dist_drone=dist)
+    m = L.table_metrics(inp, altitude=jnp.full((t, b), -1.0).at[:, 0].set(2.0), cfg=cfg, dt=dt)
+    assert float(m["succ"]) == pytest.approx(0.5)
+    assert float(m["speed"]) == pytest.approx(5.0)
+    assert float(m["ar"]) == pytest.approx(2.5)
+    assert float(m["jerk"]) == pytest.approx(np.mean([1, 2, 3]) / dt)
+    assert float(m["snap"]) == pytest.approx(1.0 / dt ** 2)
+    assert float(m["acc"]) == pytest.approx(2.5)
+    assert float(m["g_aff"]) == pytest.approx(2.0)
+    assert set(m) == {"succ", "ar", "col", "l_v", "l_obj", "jerk", "snap", "acc", "g_aff", "speed"}
+
+
+def test_loss_config_errors():
+    with pytest.raises(ConfigError, match="LossConfig.avg_window"):
+        L.LossConfig(avg_window=0)
+    with pytest.raises(ConfigError, match="LossConfig.w_col"):
+        L.LossConfig(w_col=-1.0)
