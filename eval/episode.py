@@ -38,12 +38,10 @@ def ring_radius(world: World) -> float:
     return float(np.mean(np.linalg.norm(s[:, :2] - s[:, :2].mean(0), axis=-1)))
 
 
-def episode_steps(world: World, v_min: float, dyn: DynamicsConfig, ev: EvalConfig) -> int:
-    """Episode length in control steps: episode_s, else time_factor * 2R / v_min capped at max_episode_s."""
-    if ev.episode_s is not None:
-        seconds = ev.episode_s
-    else:
-        seconds = min(ev.max_episode_s, ev.time_factor * 2.0 * max(ring_radius(world), 1.0) / v_min)
+def episode_steps(world: World, dyn: DynamicsConfig, ev: EvalConfig) -> int:
+    """Episode length in control steps (scene.episode_length_s of the world's ring radius)."""
+    from panodp_mjx.scene import episode_length_s
+    seconds = episode_length_s(max(ring_radius(world), 1.0), ev, dyn)
     return max(1, int(math.ceil(seconds * dyn.ctrl_hz)))
 
 
@@ -58,10 +56,9 @@ def run_episode(
     world: World,
     controller: Controller,
     seed: int = 0,
-    speed: float | None = None,
     dyn: DynamicsConfig = DynamicsConfig(),
     ev: EvalConfig = EvalConfig(),
-    pano: PanoramaConfig = PanoramaConfig(),
+    pano: PanoramaConfig | None = None,
     failed_cams: Sequence[int] = (),
     chunk: int = 64,
     record: bool = False,
@@ -75,20 +72,20 @@ def run_episode(
 
     Args:
       world: the scene. controller: any registered controller. seed: episode RNG (speeds, wind, noise).
-      speed: fixed desired speed for every drone (m/s), or None for v ~ U(dyn.max_speed_mps) per drone.
-      dyn, ev, pano: configs. failed_cams: camera indices replaced by max range before stitching.
+      dyn, ev: configs; ev.speed_mps fixes every drone's speed, None draws v ~ U(dyn.max_speed_mps) per drone.
+      pano: panorama config (default: the controller's own, else PanoramaConfig()). failed_cams: camera indices replaced by max range before stitching.
       chunk: control steps per jitted call (progress granularity). record: keep the per-step StepInfo.
     """
+    pano = pano or getattr(controller, "pano", None) or PanoramaConfig()
     env = env_lib.Env.create(world, dyn=dyn, sensor=controller_sensor(controller), pano=pano, eval_cfg=ev,
                              failed_cams=tuple(failed_cams))
     rng = jax.random.PRNGKey(seed)
     k_par, k_reset, k_ctrl, k_run = jax.random.split(rng, 4)
-    params = dynamics.sample_params(k_par, dyn, env.n, v_max=speed)
+    params = dynamics.sample_params(k_par, dyn, env.n, v_max=ev.speed_mps)
     mx = env_lib.episode_model(env, mjx.put_model(world.model), params)
     state = env_lib.reset(env, mx, k_reset, params)
     carry = controller.init(env.n, k_ctrl)
-    v_min = float(jnp.min(params.v_max))
-    total = episode_steps(world, v_min, dyn, ev)
+    total = episode_steps(world, dyn, ev)
     run = env_lib.make_rollout(env, controller, chunk, record=record)
     moving = world.info.mocap_motion.shape[0] > 0
     outs, done, t0 = [], 0, time.perf_counter()
@@ -139,12 +136,13 @@ def evaluate(
     from panodp_mjx import scene as scene_lib
 
     controller = make(controller_name, **(controller_kwargs or {}))
+    ev = dataclasses.replace(ev, speed_mps=speed)
     per_map = []
     for m in range(maps):
         cfg = SceneConfig(layout=layout, n_agents=n_agents, density=density, seed=seed + m,
                           dynamic_fraction=dynamic_fraction)
         world = world_fn(cfg) if world_fn else scene_lib.make_scene(cfg, dyn, obstacles_xml=obstacles_xml)
-        res = run_episode(world, controller, seed=seed + m, speed=speed, dyn=dyn, ev=ev, failed_cams=failed_cams,
+        res = run_episode(world, controller, seed=seed + m, dyn=dyn, ev=ev, failed_cams=failed_cams,
                           progress=progress, desc=f"{controller_name} map {m + 1}/{maps}")
         row = {k: res.metrics[k] for k in METRIC_KEYS}
         row.update(n_collided=res.metrics.get("n_collided"), episode_s=res.metrics.get("episode_s"),

@@ -154,8 +154,13 @@ class SensorConfig:
       width, height: pixels per camera.
       d_max_m: range clamp (no hit -> d_max_m).
       geomgroup: six flags; geoms of a group whose flag is 0 are not seen.
-      max_candidates: per drone, only the K geoms nearest to its surface distance are ray-tested (culling).
+      max_candidates: per drone, culling tile and geom type, only the K geoms of smallest surface distance are
+        ray-tested (culling; exact when K >= the number of sensed geoms of each type).
       drone_chunk: drones sensed per chunk (bounds memory); 0 = all at once.
+      cull_tile_px: culling bundle: each camera image is cut into tiles of at most this many pixels a side (the
+        largest divisor of the image side, or the whole side if that divisor is under half a tile), each tile gets
+        its own K candidates per geom type; 0 = one bundle per camera.
+      candidate_block: candidates ray-tested per scan step (memory ~ drones x rays x candidate_block).
     """
 
     cam_yaws_deg: Tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
@@ -166,6 +171,8 @@ class SensorConfig:
     geomgroup: Tuple[int, ...] = (1, 1, 0, 0, 0, 0)
     max_candidates: int = 64
     drone_chunk: int = 0
+    cull_tile_px: int = 16
+    candidate_block: int = 8
 
     @property
     def n_cams(self) -> int:
@@ -175,6 +182,16 @@ class SensorConfig:
     def focal_px(self) -> float:
         return self.width / (2.0 * math.tan(math.radians(self.fov_deg) / 2.0))
 
+    @property
+    def cull_tile_hw(self) -> Tuple[int, int]:
+        """(rows, cols) of one culling tile: the largest divisors of (height, width) <= cull_tile_px (0: image)."""
+        if self.cull_tile_px <= 0:
+            return self.height, self.width
+        def side(n: int) -> int:  # largest divisor <= tile; the whole side if that is under half a tile
+            t = max(t for t in range(1, min(self.cull_tile_px, n) + 1) if n % t == 0)
+            return t if 2 * t >= min(self.cull_tile_px, n) else n
+        return side(self.height), side(self.width)
+
     def __post_init__(self):
         c = "SensorConfig"
         _check(len(self.cam_yaws_deg) >= 1, c, "cam_yaws_deg", "needs at least one camera")
@@ -183,6 +200,8 @@ class SensorConfig:
         _check(self.d_max_m > 0, c, "d_max_m", "must be > 0")
         _check(len(self.geomgroup) == 6, c, "geomgroup", "must have 6 flags")
         _check(self.max_candidates >= 1, c, "max_candidates", "must be >= 1")
+        _check(self.cull_tile_px >= 0, c, "cull_tile_px", "must be >= 0")
+        _check(self.candidate_block >= 1, c, "candidate_block", "must be >= 1")
 
 
 def forward_sensor() -> SensorConfig:
@@ -240,7 +259,7 @@ class EvalConfig:
     speed_mps: float | None = None
     episode_s: float | None = None
     time_factor: float = 1.6
-    max_episode_s: float = 120.0
+    max_episode_s: float = 250.0
     arrive_radius_m: float = 1.0
     margin_m: float = 0.0
     freeze_on_collision: bool = True
@@ -264,7 +283,7 @@ def _coerce(cls_name: str, field: dataclasses.Field, value: Any, hints: Mapping[
         if not isinstance(value, Mapping):
             raise ConfigError(f"{cls_name}.{field.name}: expected a mapping, got {type(value).__name__}")
         return from_dict(tp, value, where=f"{cls_name}.{field.name}")
-    if origin in (tuple, Tuple) and isinstance(value, (list, tuple)):
+    if (origin in (tuple, Tuple) or tp is tuple) and isinstance(value, (list, tuple)):
         return tuple(value)
     if tp is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)

@@ -74,6 +74,8 @@ class Env:
       failed_cams: cameras replaced by pano.failed_depth_m before stitching.
       freeze_on_collision: a colliding drone stops and stays an obstacle.
       noise: add the preprocessing noise (training) or not (evaluation).
+      gust: optional spatio-temporal wind field with a method `velocity(t, pos_w (N, 3)) -> (N, 3)` (m/s),
+        added to the per-episode constant wind (e.g. panodp_mjx.wind for the bamboo forest).
     """
 
     info: WorldInfo
@@ -87,11 +89,13 @@ class Env:
     failed_cams: tuple = ()
     freeze_on_collision: bool = True
     noise: bool = False
+    gust: Any = None
 
     @classmethod
     def create(cls, world: World, dyn: DynamicsConfig = DynamicsConfig(), sensor: SensorConfig | None = None,
                pano: PanoramaConfig = PanoramaConfig(), eval_cfg: EvalConfig = EvalConfig(),
-               failed_cams: tuple = (), freeze_on_collision: bool | None = None, noise: bool = False) -> "Env":
+               failed_cams: tuple = (), freeze_on_collision: bool | None = None, noise: bool = False,
+               gust: Any = None) -> "Env":
         sensed = stitcher = None
         if sensor is not None:
             sensed = raycast.SensedGeoms.from_model(world.model, world.info, sensor)
@@ -101,7 +105,7 @@ class Env:
                    stitcher=stitcher, obstacles=metrics.ObstacleGeoms.create(world.model, world.info),
                    failed_cams=tuple(failed_cams),
                    freeze_on_collision=eval_cfg.freeze_on_collision if freeze_on_collision is None
-                   else freeze_on_collision, noise=noise)
+                   else freeze_on_collision, noise=noise, gust=gust)
 
     @property
     def n(self) -> int:
@@ -133,7 +137,7 @@ def reset(env: Env, mx: mjx.Model, rng: jax.Array, params: dynamics.DroneParams,
     yaw = jnp.arctan2(delta[:, 1], delta[:, 0])
     return EnvState(d=d, yaw=yaw, goal_w=goal_w, params=params, wind_w=jnp.broadcast_to(wind, (n, 3)),
                     margin=margin, active=active, frozen=~active, arrived=jnp.zeros((n,), bool),
-                    step=jnp.zeros((), jnp.int32), acc=metrics.MetricAccumulator.init(n),
+                    step=jnp.zeros((), jnp.int32), acc=metrics.MetricAccumulator.init(n, active),
                     prev_accel_w=jnp.zeros((n, 3), jnp.float32))
 
 
@@ -202,13 +206,8 @@ def observe(env: Env, mx: mjx.Model, state: EnvState, need_image: bool, rng: jax
 def clearances(env: Env, mx: mjx.Model, d: mjx.Data, active: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(clearance to nearest other drone, clearance to nearest obstacle or floor), (N,) each, metres."""
     pos, _ = dynamics.pos_vel(mx, d, env.info)
-    r = env.info.drone_radius
-    radius = jnp.full((env.n,), r, jnp.float32)
-    c_drone = metrics.drone_distances(pos, radius, active)
-    c_obs = metrics.floor_distance(pos) - r
-    if env.info.obstacle_geom.size:
-        c_obs = jnp.minimum(c_obs, metrics.obstacle_distance(env.obstacles, mx, d, pos) - r)
-    return c_drone, c_obs
+    c = metrics.clearance_terms(env.obstacles, mx, d, pos, env.info.drone_radius, active)
+    return c.drone, jnp.minimum(c.obstacle, c.floor)
 
 
 def _steer_yaw(yaw: jax.Array, pos: jax.Array, goal: jax.Array, max_step: float) -> jax.Array:
@@ -231,7 +230,8 @@ def apply_action(env: Env, mx: mjx.Model, state: EnvState, accel_w: jax.Array, r
     if info.mocap_motion.shape[0]:
         d = d.replace(mocap_pos=_mocap_position(info, t_next))
     noise = jax.random.normal(rng, (env.n, 3)) * dyn.disturbance_std_mps2
-    d = dynamics.control_step(mx, d, info, dyn, accel_w, state.wind_w, noise, state.params.drag)
+    wind = state.wind_w if env.gust is None else state.wind_w + env.gust.velocity(t_next, pos0)
+    d = dynamics.control_step(mx, d, info, dyn, accel_w, wind, noise, state.params.drag)
     # Frozen drones (collided in evaluation, or parked slots) hold position, hover thrust, zero velocity.
     hold = stopped[:, None]
     qpos = d.qpos.at[info.qpos_adr].set(jnp.where(hold, state.d.qpos[info.qpos_adr], d.qpos[info.qpos_adr]))

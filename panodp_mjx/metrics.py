@@ -27,8 +27,7 @@ Agents outside `active` (parked slots) are left out of every count and denominat
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -39,7 +38,7 @@ from flax import struct
 from panodp_mjx.world import WorldInfo
 
 FAR = 1.0e6  # distance (m) reported when there is nothing to collide with (no obstacle, no other drone)
-ELLIPSOID_NEWTON_STEPS = 12
+ELLIPSOID_NEWTON_STEPS = 10
 TYPE_NAMES = ("sphere", "capsule", "ellipsoid", "box")
 _TYPE_IDS = {
     "sphere": int(mujoco.mjtGeom.mjGEOM_SPHERE),
@@ -84,12 +83,14 @@ def ellipsoid_distance(q: jax.Array, s: jax.Array, newton_steps: int = ELLIPSOID
     """Signed distance to an ellipsoid of semi-axes s; conservative outside, sign-exact everywhere.
 
     Outside (|q/s| > 1): the closest surface point is x(t) = s^2 q / (s^2 + t) at the root t* > 0 of
-    G(t) = |s q / (s^2 + t)| - 1, which is convex and decreasing in t. Newton's method started at the lower
-    bound t0 = max(0, s_min |q| - s_max^2) (where G >= 0) increases monotonically towards t*, and
-    |q - x(t)| increases with t, so the returned distance is never larger than the true one (a lower bound
-    that converges quadratically; `newton_steps` = 12 gives < 1e-4 m error for aspect ratios up to ~20 in
-    float32). The gradient is the exact outward normal (q - x) / |q - x| (x is held constant under autodiff:
-    envelope theorem).
+    |v(t)| = 1, v = s q / (s^2 + t). H(t) = 1 / |v(t)| - 1 is increasing and concave in t (a power mean of
+    order -2 of the affine s_i^2 + t), so Newton's method on H started at a lower bound t0 <= t*
+    (t0 = max(0, max_i(s_i |q_i| - s_i^2), |s q| - s_max^2)) increases monotonically towards t* without
+    overshooting, and |q - x(t)| increases with t: the returned distance is never larger than the true one
+    (conservative) and converges quadratically. With `newton_steps` = 10 it is exact to float32 round-off
+    (~1e-5 m) for aspect ratios up to 50 and points up to 40 m away (measured against float64 bisection).
+    The gradient is the exact outward normal (q - x) / |q - x| (x held constant under autodiff: envelope
+    theorem).
     Inside: (|q/s| - 1) * s_min, a smooth under-estimate of the penetration depth (|value| <= true depth,
     gradient pointing outward).
     """
@@ -104,14 +105,14 @@ def ellipsoid_distance(q: jax.Array, s: jax.Array, newton_steps: int = ELLIPSOID
     # Outside branch, evaluated on a safe point for inside queries (no NaNs in either branch's gradient).
     y_out = jnp.where(outside[..., None], y, jnp.stack([2.0 * s_max, 0 * s_max, 0 * s_max], axis=-1))
     y_c = jax.lax.stop_gradient(y_out)
-    t = jnp.maximum(0.0, s_min * _norm(y_c) - s_max * s_max)
+    t = jnp.maximum(jnp.maximum(jnp.max(s * y_c - s2, axis=-1), _norm(s * y_c) - s_max * s_max), 0.0)
 
     def newton(_, t):
         v = s * y_c / (s2 + t[..., None])
-        nv = _norm(v)
-        g = nv - 1.0
-        dg = -jnp.sum(v * v / (s2 + t[..., None]), axis=-1) / jnp.maximum(nv, 1e-12)
-        return jnp.maximum(t - g / jnp.minimum(dg, -1e-12), t)
+        nv = jnp.maximum(_norm(v), 1e-12)
+        h = 1.0 / nv - 1.0  # H(t) = 1 / |v(t)| - 1: concave, increasing, H(t0) <= 0
+        dh = jnp.sum(v * v / (s2 + t[..., None]), axis=-1) / nv ** 3
+        return jnp.maximum(t - h / jnp.maximum(dh, 1e-12), t)
 
     t = jax.lax.fori_loop(0, newton_steps, newton, t)
     x = jax.lax.stop_gradient(s2 * y_c / (s2 + t[..., None]))

@@ -129,10 +129,19 @@ class PolicyConfig:
             pano, fwd = PanoramaConfig(), forward_sensor()
             object.__setattr__(self, "input_hw", _pooled_hw(fwd, pano) if self.variant == "dpd"
                                else (pano.height // pano.pool[0], pano.width // pano.pool[1]))
-        object.__setattr__(self, "input_hw", tuple(int(v) for v in self.input_hw))
+        try:  # lists from JSON / YAML -> tuples (the config must stay hashable: jit static argument)
+            object.__setattr__(self, "input_hw", tuple(int(v) for v in self.input_hw))
+            object.__setattr__(self, "conv_channels", tuple(int(c) for c in self.conv_channels))
+            for name in ("conv_kernels", "conv_strides"):
+                object.__setattr__(self, name, tuple(tuple(int(v) for v in k) for k in getattr(self, name)))
+            for name in ("conv_pad_h", "conv_pad_w"):
+                object.__setattr__(self, name, tuple(int(v) for v in getattr(self, name)))
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"PolicyConfig: input_hw / conv_* must be (nested) integer sequences ({e})") from None
         _check(len(self.input_hw) == 2 and min(self.input_hw) >= 1, "input_hw",
                f"must be (rows, cols) >= 1, got {self.input_hw}")
-        _check(isinstance(self.hidden, int) and self.hidden >= 1, "hidden", f"must be an int >= 1, got {self.hidden!r}")
+        _check(isinstance(self.hidden, int) and self.hidden >= 1, "hidden",
+               f"must be an int >= 1, got {self.hidden!r}")
         _check(0.0 <= self.leaky_slope < 1.0, "leaky_slope", f"must lie in [0, 1), got {self.leaky_slope}")
         _check(isinstance(self.mlp_hidden, int) and self.mlp_hidden >= 1, "mlp_hidden", "must be an int >= 1")
         _check(self.out_init_scale > 0, "out_init_scale", "must be > 0")
@@ -140,7 +149,8 @@ class PolicyConfig:
         n = len(self.conv_channels)
         _check(n >= 1 and min(self.conv_channels) >= 1, "conv_channels", "needs at least one layer, channels >= 1")
         for name in ("conv_kernels", "conv_strides", "conv_pad_h", "conv_pad_w"):
-            _check(len(getattr(self, name)) == n, name, f"needs one entry per conv layer ({n}), got {getattr(self, name)}")
+            _check(len(getattr(self, name)) == n, name,
+                   f"needs one entry per conv layer ({n}), got {getattr(self, name)}")
         _check(all(min(k) >= 1 for k in self.conv_kernels), "conv_kernels", "sizes must be >= 1")
         _check(all(min(s) >= 1 for s in self.conv_strides), "conv_strides", "strides must be >= 1")
         _check(min(self.conv_pad_h) >= 0 and min(self.conv_pad_w) >= 0, "conv_pad_h/conv_pad_w", "must be >= 0")
@@ -289,9 +299,8 @@ def _check_trailing(x: jax.Array, shape: Tuple[int, ...], name: str) -> None:
 def init_params(cfg: PolicyConfig, rng: jax.Array):
     """Parameters of the network of `cfg` (a pytree of float32 arrays)."""
     h, w = cfg.input_hw
-    carry = initial_carry(cfg, 1)
-    return PanoPolicy(cfg).init(rng, carry, jnp.zeros((1, h, w), jnp.float32),
-                                jnp.zeros((1, STATE_DIM), jnp.float32))["params"]
+    dummy = (initial_carry(cfg, 1), jnp.zeros((1, h, w), jnp.float32), jnp.zeros((1, STATE_DIM), jnp.float32))
+    return PanoPolicy(cfg).init(rng, *dummy)["params"]
 
 
 def initial_carry(cfg: PolicyConfig, batch: int | Tuple[int, ...]) -> jax.Array:

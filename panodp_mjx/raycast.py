@@ -240,20 +240,31 @@ def hit_ellipsoid(p, v, size):
     return _first(*_quadric_roots(p, v, inv2))
 
 
+def _ball_roots(px, py, pz, vx, vy, vz, vv, r2):
+    """Roots of |p + x v|^2 = r2 from components (vv = |v|^2 > 0), via the closest-approach point."""
+    t = -(px * vx + py * vy + pz * vz) / vv
+    qx, qy, qz = px + t * vx, py + t * vy, pz + t * vz
+    return _roots(t, (r2 - (qx * qx + qy * qy + qz * qz)) / vv)
+
+
 def hit_capsule(p, v, size):
     """Capsule along z: radius size[0], cylinder half length size[1] (MJX's case order, same result)."""
-    r, h = size[..., 0], size[..., 1]
-    pxy = p * jnp.array([1.0, 1.0, 0.0], p.dtype)
-    vxy = v * jnp.array([1.0, 1.0, 0.0], v.dtype)
-    inv_r2 = (1.0 / (r * r))[..., None]
-    x = _first(*_quadric_roots(pxy, vxy, inv_r2))
-    x = jnp.where(jnp.abs(p[..., 2] + jnp.where(jnp.isinf(x), 0.0, x) * v[..., 2]) <= h, x, jnp.inf)
-    for side in (1.0, -1.0):
-        dif = p - jnp.stack([jnp.zeros_like(h), jnp.zeros_like(h), side * h], axis=-1)
-        for xc in _quadric_roots(dif, v, inv_r2):
-            z = p[..., 2] + jnp.where(jnp.isinf(xc), 0.0, xc) * v[..., 2]
-            on_cap = side * z >= h
-            x = jnp.where(on_cap & (xc < x), xc, x)
+    r2, h = size[..., 0] * size[..., 0], size[..., 1]
+    px, py, pz = p[..., 0], p[..., 1], p[..., 2]
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    zero = jnp.zeros_like(vz)
+    # round side: the 2-D circle problem in xy (no hit when the ray is parallel to the axis)
+    a = vx * vx + vy * vy
+    side_ok = a > MINVAL
+    x0, x1 = _ball_roots(px, py, zero, vx, vy, zero, jnp.where(side_ok, a, 1.0), r2)
+    x = jnp.where(side_ok, _first(x0, x1), jnp.inf)
+    x = jnp.where(jnp.abs(pz + jnp.where(jnp.isinf(x), 0.0, x) * vz) <= h, x, jnp.inf)
+    # caps: half spheres at z = +h (accept z >= h) and z = -h (accept z <= -h)
+    vv = vx * vx + vy * vy + vz * vz
+    for sign in (1.0, -1.0):
+        for xc in _ball_roots(px, py, pz - sign * h, vx, vy, vz, vv, r2):
+            z = pz + jnp.where(jnp.isinf(xc), 0.0, xc) * vz
+            x = jnp.where((sign * z >= h) & (xc < x), xc, x)
     return x
 
 
@@ -474,23 +485,44 @@ def cast(
     return out if bundled else out[:, 0]
 
 
+def tiled_camera_dirs_b(sensor: SensorConfig) -> np.ndarray:
+    """Body-frame pixel directions grouped into culling tiles, shape (C * tiles, th * tw, 3), float32.
+
+    Tile order: camera, tile row, tile column; pixels row-major inside a tile (`untile_depth` inverts it).
+    """
+    dirs = camera_dirs_b(sensor)  # (C, H, W, 3)
+    c, h, w, _ = dirs.shape
+    th, tw = sensor.cull_tile_hw
+    dirs = dirs.reshape(c, h // th, th, w // tw, tw, 3).transpose(0, 1, 3, 2, 4, 5)
+    return np.ascontiguousarray(dirs.reshape(c * (h // th) * (w // tw), th * tw, 3))
+
+
+def untile_depth(tiled: jax.Array, sensor: SensorConfig) -> jax.Array:
+    """(N, C * tiles, th * tw) -> (N, C, H0, W0), inverse of `tiled_camera_dirs_b`'s pixel order."""
+    th, tw = sensor.cull_tile_hw
+    c, h, w = sensor.n_cams, sensor.height, sensor.width
+    x = tiled.reshape(-1, c, h // th, w // tw, th, tw).transpose(0, 1, 2, 4, 3, 5)
+    return x.reshape(-1, c, h, w)
+
+
 def sense_depth(geoms: SensedGeoms, mx: mjx.Model, d: mjx.Data, origin_w: jax.Array, R_wb: jax.Array,
-                sensor: SensorConfig, cand_block: int = DEFAULT_CAND_BLOCK) -> jax.Array:
-    """Depth images (N, C, H0, W0) in m of every drone's cameras (each camera is one culling bundle).
+                sensor: SensorConfig) -> jax.Array:
+    """Depth images (N, C, H0, W0) in m of every drone's cameras (conventions: docs/ARCHITECTURE.md).
+
+    Each culling tile (``sensor.cull_tile_hw``) of each camera is one `cast` bundle with its own K =
+    ``sensor.max_candidates`` candidates per geom type; drones in chunks of ``sensor.drone_chunk``.
 
     Args:
       geoms, mx, d: as for `cast`.
-      origin_w: (N, 3) camera centres (drone positions), world frame.
+      origin_w: (N, 3) camera centres (drone positions), world frame (m).
       R_wb: (N, 3, 3) body-to-world rotations.
-      sensor: cameras, range, K (``max_candidates``) and chunk (``drone_chunk``).
+      sensor: cameras, range and culling settings.
     """
-    dirs_b = jnp.asarray(camera_dirs_b(sensor))  # (C, H0, W0, 3)
-    c, h, w, _ = dirs_b.shape
-    dirs_w = jnp.einsum("nij,crj->ncri", jax.lax.stop_gradient(R_wb).astype(dirs_b.dtype),
-                        dirs_b.reshape(c, h * w, 3))
+    dirs_b = jnp.asarray(tiled_camera_dirs_b(sensor))  # (B, T, 3)
+    dirs_w = jnp.einsum("nij,btj->nbti", jax.lax.stop_gradient(R_wb).astype(dirs_b.dtype), dirs_b)
     depth = cast(geoms, mx, d, origin_w, dirs_w, sensor.d_max_m, sensor.max_candidates, sensor.drone_chunk,
-                 cand_block=cand_block)
-    return depth.reshape(-1, c, h, w)
+                 cand_block=sensor.candidate_block)
+    return untile_depth(depth, sensor)
 
 
 def cast_dense_mjx(mx: mjx.Model, d: mjx.Data, origin_w: jax.Array, dirs_w: jax.Array, d_max: float,
@@ -523,5 +555,6 @@ def cast_dense_mjx(mx: mjx.Model, d: mjx.Data, origin_w: jax.Array, dirs_w: jax.
 
 __all__ = [
     "SensedGeoms", "TypeGroup", "bounding_radius", "bundle_cones", "select_candidates", "cast", "sense_depth",
+    "tiled_camera_dirs_b", "untile_depth",
     "cast_dense_mjx", "hit_plane", "hit_sphere", "hit_capsule", "hit_ellipsoid", "hit_box",
 ]

@@ -12,6 +12,7 @@ Every world is built by `world.build_world`; this module only decides where dron
   swapping sides through a random obstacle field, one of 8 fixed swap patterns, random scene yaw).
 * User obstacles (`load_obstacles_xml`): sphere / capsule / ellipsoid / box geoms of a user MJCF file, merged
   into a generated scene.
+* `make_scene(cfg)` dispatches on cfg.layout; `write_scene` exports a world as plain MJCF.
 
 Frames: world frame (z up, floor at z = 0), lengths in m, angles in rad, speeds in m/s.
 """
@@ -19,6 +20,7 @@ Frames: world frame (z up, floor at z = 0), lengths in m, angles in rad, speeds 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 from typing import Sequence
@@ -49,6 +51,9 @@ SAMPLING_MAX_ROUNDS = 64
 DYNAMIC_AMPLITUDE_XY_M = (1.0, 3.0)  # horizontal amplitude range, random direction
 DYNAMIC_AMPLITUDE_Z_M = (0.0, 0.5)  # vertical amplitude range
 DYNAMIC_FREQ_HZ = (0.05, 0.2)  # peak speed 2 pi f |amp| <= 3.8 m/s
+# mujoco.MjSpec.to_xml writes numbers with this many significant digits.
+XML_SIGNIFICANT_DIGITS = 6
+XML_ZERO_BELOW = 1e-9  # ... and writes some values below ~1e-12 as 0: round such round-off to 0
 STATIC_RGBA = (0.55, 0.55, 0.6, 1.0)
 DYNAMIC_RGBA = (0.9, 0.5, 0.2, 1.0)
 
@@ -167,6 +172,22 @@ def rotate_obstacle(ob: Obstacle, yaw_rad: float) -> Obstacle:
                     motion=motion, name=ob.name, rgba=ob.rgba)
 
 
+def quantize_for_xml(x) -> np.ndarray:
+    """Rounds to XML_SIGNIFICANT_DIGITS significant digits, the precision of MuJoCo's XML writer, so a scene
+    written by `write_scene` loads back bit-identical to the generated one (changes are < 1e-5 relative)."""
+    x = np.asarray(x, np.float64)
+    out = np.array([float(f"{v:.{XML_SIGNIFICANT_DIGITS}g}") for v in x.ravel()]).reshape(x.shape)
+    return np.where(np.abs(out) < XML_ZERO_BELOW, 0.0, out)
+
+
+def quantize_obstacle(ob: Obstacle) -> Obstacle:
+    """The obstacle with position, size, orientation and motion rounded by `quantize_for_xml`."""
+    return dataclasses.replace(
+        ob, pos=tuple(quantize_for_xml(ob.pos).tolist()), size=tuple(quantize_for_xml(ob.size).tolist()),
+        quat=tuple(quantize_for_xml(ob.quat).tolist()),
+        motion=None if ob.motion is None else tuple(quantize_for_xml(ob.motion).tolist()))
+
+
 def _horizontal_distance(points_w: np.ndarray, anchors_w: np.ndarray) -> np.ndarray:
     """(P,) horizontal distance of every point to its nearest anchor (m)."""
     diff = points_w[:, None, :2] - anchors_w[None, :, :2]
@@ -174,7 +195,8 @@ def _horizontal_distance(points_w: np.ndarray, anchors_w: np.ndarray) -> np.ndar
 
 
 def sample_spheres(rng: np.random.Generator, n: int, radius_m: float, z_range: tuple[float, float],
-                   r_range: tuple[float, float], anchors_w: np.ndarray, clear_m: float) -> tuple[np.ndarray, np.ndarray]:
+                   r_range: tuple[float, float], anchors_w: np.ndarray,
+                   clear_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Rejection-samples n spheres uniformly in a disc, surfaces >= clear_m (horizontally) from every anchor.
 
     Args:
@@ -312,8 +334,8 @@ def check_obstacles_clear(obstacles: Sequence[Obstacle], start_w: np.ndarray, go
                 f"{START_MARGIN_M} = {probe_r:.3f} m from it; move or remove the obstacle")
 
 
-def circle_swap(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(), obstacles_xml: str | os.PathLike | None = None,
-                drone_visual: bool = False) -> World:
+def circle_swap(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
+                obstacles_xml: str | os.PathLike | None = None, drone_visual: bool = False) -> World:
     """Builds the circle-swap benchmark world (docs/BENCHMARK.md).
 
     Args:
@@ -324,7 +346,8 @@ def circle_swap(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(), obstac
       drone_visual: add primitive quadrotor visuals (rendering only).
 
     Returns:
-      The compiled world; drone i is `drone_i`, goal_w[i] is its antipode on the same layer.
+      The compiled world; drone i is `drone_i`, goal_w[i] is its antipode on the same layer. Coordinates are
+      rounded by `quantize_for_xml` (< 1e-5 relative) so `write_scene` round-trips exactly.
 
     Raises:
       ConfigError: bad SceneConfig fields (raised when the config is built).
@@ -337,12 +360,31 @@ def circle_swap(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(), obstac
     check_start_spacing(start, cfg.drone_radius_m, "start")
     obstacles = random_obstacles(cfg, start, goal)
     user = load_obstacles_xml(obstacles_xml) if obstacles_xml is not None else []
-    start, goal = rotate_points(start, cfg.yaw_rad), rotate_points(goal, cfg.yaw_rad)
-    obstacles = [rotate_obstacle(ob, cfg.yaw_rad) for ob in obstacles]
-    user = [rotate_obstacle(ob, cfg.yaw_rad) for ob in user]
+    start = quantize_for_xml(rotate_points(start, cfg.yaw_rad))
+    goal = quantize_for_xml(rotate_points(goal, cfg.yaw_rad))
+    obstacles = [quantize_obstacle(rotate_obstacle(ob, cfg.yaw_rad)) for ob in obstacles]
+    user = [quantize_obstacle(rotate_obstacle(ob, cfg.yaw_rad)) for ob in user]
     check_obstacles_clear(user, start, goal, cfg.drone_radius_m, str(obstacles_xml))
     return build_world(start, goal, obstacles + user, dyn=dyn, drone_radius=cfg.drone_radius_m, floor=True,
                        name=f"circle_swap_n{cfg.n_agents}_seed{cfg.seed}", drone_visual=drone_visual)
+
+
+SCENE_LAYOUTS = {"circle-swap": circle_swap}  # layout name -> builder(cfg, dyn, obstacles_xml, drone_visual)
+
+
+def make_scene(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
+               obstacles_xml: str | os.PathLike | None = None, drone_visual: bool = False) -> World:
+    """Builds the evaluation world of cfg.layout (see SCENE_LAYOUTS).
+
+    Raises:
+      SceneError: a layout without a world builder ('train' worlds come from `train_template` +
+        `sample_train_worlds`).
+    """
+    if cfg.layout not in SCENE_LAYOUTS:
+        hint = "; training worlds are built by train_template + sample_train_worlds" if cfg.layout == "train" else ""
+        raise SceneError(f"SceneConfig.layout: no scene builder for {cfg.layout!r}; available: "
+                         f"{', '.join(sorted(SCENE_LAYOUTS))}{hint}")
+    return SCENE_LAYOUTS[cfg.layout](cfg, dyn, obstacles_xml=obstacles_xml, drone_visual=drone_visual)
 
 
 def episode_length_s(radius_m: float, ev: EvalConfig = EvalConfig(), dyn: DynamicsConfig = DynamicsConfig()) -> float:
@@ -658,11 +700,12 @@ def batch_train_worlds(mx, info: WorldInfo, tws: TrainWorlds):
 
 def benchmark_table(ns: Sequence[int] = (64, 128, 256, 512), cfg: SceneConfig = SceneConfig(),
                     density: float = 1.0) -> str:
-    """Markdown table of the circle-swap geometry for every N (ring radius, layers, spacing, obstacles)."""
-    ev = EvalConfig()
+    """Markdown table of the circle-swap geometry for every N (ring radius, layers, spacing, obstacles, episode
+    length with the default EvalConfig and v_min = lower end of DynamicsConfig.max_speed_mps)."""
+    ev, v_min = EvalConfig(), DynamicsConfig().max_speed_mps[0]
     rows = ["| N | R (m) | layers | drones / layer | min arc spacing (m) | layer altitudes (m) | obstacle z (m) "
-            f"| crossing disc (m²) | obstacles at ρ={density:g} | episode at v_min=0.75 m/s (s) |",
-            "| ---: | ---: | ---: | --- | ---: | --- | --- | ---: | ---: | ---: |"]
+            f"| crossing disc (m²) | obstacles at ρ={density:g} | 2R / v_min (s) | episode (s) |",
+            "| ---: | ---: | ---: | --- | ---: | --- | --- | ---: | ---: | ---: | ---: |"]
     for n in ns:
         radius = ring_radius(n, cfg)
         counts = layer_counts(n, cfg)
@@ -671,7 +714,8 @@ def benchmark_table(ns: Sequence[int] = (64, 128, 256, 512), cfg: SceneConfig = 
         rows.append(
             f"| {n} | {radius:.2f} | {len(counts)} | {', '.join(map(str, counts))} | "
             f"{2 * math.pi * radius / max(counts):.2f} | {', '.join(f'{v:g}' for v in z)} | {z_lo:g}–{z_hi:g} | "
-            f"{math.pi * radius ** 2:.0f} | {obstacle_count(n, cfg, density)} | {episode_length_s(radius, ev):.1f} |")
+            f"{math.pi * radius ** 2:.0f} | {obstacle_count(n, cfg, density)} | {2 * radius / v_min:.1f} | "
+            f"{episode_length_s(radius, ev):.1f} |")
     return "\n".join(rows)
 
 

@@ -140,14 +140,15 @@ def build_world(
     wb.add_light(name="sun", pos=[0, 0, 60], dir=[0, 0, -1], type=int(mujoco.mjtLightType.mjLIGHT_DIRECTIONAL), diffuse=[0.7, 0.7, 0.7])
     if floor:
         wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[floor_size, floor_size, 0.1],
-                    material="floor_mat", group=GROUP_OBSTACLE)
+                    material="floor_mat", group=GROUP_OBSTACLE, contype=0, conaffinity=0)
 
     for j, ob in enumerate(obstacles):
         if ob.type not in GEOM_TYPES:
             raise ValueError(f"obstacle {j}: type {ob.type!r} not in {sorted(GEOM_TYPES)}")
         size = list(ob.size) + [0.0] * (3 - len(ob.size))
         gname = ob.name or f"obstacle_{j}"
-        kw = dict(name=gname, type=GEOM_TYPES[ob.type], size=size, rgba=list(ob.rgba), group=GROUP_OBSTACLE)
+        kw = dict(name=gname, type=GEOM_TYPES[ob.type], size=size, rgba=list(ob.rgba), group=GROUP_OBSTACLE,
+                  contype=0, conaffinity=0)
         if ob.mocap:
             body = wb.add_body(name=f"{gname}_body", pos=list(ob.pos), quat=list(ob.quat), mocap=True)
             body.add_geom(**kw)
@@ -163,7 +164,7 @@ def build_world(
             body.add_joint(name=f"{nm}_{a}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis.tolist(),
                            damping=dyn.mass_kg * drag_nom)
         body.add_geom(name=f"{nm}_proxy", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[drone_radius, 0, 0],
-                      material="drone_mat", group=GROUP_DRONE, mass=dyn.mass_kg)
+                      material="drone_mat", group=GROUP_DRONE, mass=dyn.mass_kg, contype=0, conaffinity=0)
         if drone_visual:
             from panodp_mjx import quadrotor  # optional visual model (rendering only)
             quadrotor.add_visual(body, drone_radius)
@@ -177,9 +178,12 @@ def build_world(
             act.biastype = mujoco.mjtBias.mjBIAS_NONE
     if n:
         spec.add_numeric(name="goals", data=goal_w.ravel().tolist())
+    moving = [ob for ob in obstacles if ob.mocap]
+    if moving:  # obstacle motion patterns travel with exported scene files
+        motion = np.array([ob.motion or (0.0, 0.0, 0.0, 0.0, 0.0) for ob in moving], float)
+        spec.add_numeric(name="mocap_motion", data=motion.ravel().tolist())
     model = spec.compile()
     info = _make_info(model, n, start_w, goal_w, drone_radius, dyn.mass_kg, len(obstacles))
-    moving = [ob for ob in obstacles if ob.mocap]
     info = dataclasses.replace(
         info,
         mocap_center=np.array([ob.pos for ob in moving], float).reshape(-1, 3),
@@ -228,4 +232,12 @@ def info_from_model(model: mujoco.MjModel) -> WorldInfo:
         goal = start.copy()
     radius = float(model.geom_size[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "drone_0_proxy"), 0]) if n else 0.15
     mass = float(model.body_mass[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "drone_0")]) if n else 1.0
-    return _make_info(model, n, start, goal, radius, mass, 0)
+    info = _make_info(model, n, start, goal, radius, mass, 0)
+    if model.nmocap:
+        centers = np.array([model.body_pos[b] for b in range(model.nbody) if model.body_mocapid[b] >= 0])
+        order = np.argsort([model.body_mocapid[b] for b in range(model.nbody) if model.body_mocapid[b] >= 0])
+        mid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, "mocap_motion")
+        motion = (np.array(model.numeric_data[model.numeric_adr[mid]:model.numeric_adr[mid] + model.numeric_size[mid]])
+                  .reshape(-1, 5) if mid >= 0 else np.zeros((model.nmocap, 5)))
+        info = dataclasses.replace(info, mocap_center=centers[order].reshape(-1, 3), mocap_motion=motion)
+    return info

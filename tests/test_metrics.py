@@ -23,8 +23,16 @@ def _scene(obstacles, start=((0.0, 0.0, 2.0),), goal=None, floor=True):
     goal = start + 1.0 if goal is None else np.asarray(goal, float)
     world = build_world(start, goal, obstacles=obstacles, floor=floor)
     mx = mjx.put_model(world.model)
-    d = mjx.kinematics(mx, mjx.put_data(world.model, mujoco.MjData(world.model)))
+    data = mujoco.MjData(world.model)
+    mujoco.mj_kinematics(world.model, data)  # = mjx.kinematics (checked in the mocap test), without its compile
+    d = mjx.put_data(world.model, data)
     return world, mx, d, metrics.ObstacleGeoms.create(world.model, world.info)
+
+
+# Jitted entry points: one compile per call signature is much cheaper on the CPU than eager op-by-op dispatch.
+_obstacle_distance = jax.jit(metrics.obstacle_distance, static_argnames="chunk")
+_drone_distances = jax.jit(metrics.drone_distances, static_argnames="chunk")
+_clearance = jax.jit(metrics.clearance, static_argnames="chunk")
 
 
 def _fibonacci(n):
@@ -103,13 +111,17 @@ def test_signed_distances_match_brute_force_on_rotated_geoms():
     cols = []
     for ob in ROTATED:  # points in 1.5 x the local bounding box + 0.3 m, rotated into the world
         s = np.asarray(ob.size, float)
-        half = {"sphere": s[[0, 0, 0]], "capsule": np.array([s[0], s[0], s[0] + s[1]])}.get(ob.type, s)
+        half = {"sphere": lambda: s[[0, 0, 0]], "capsule": lambda: np.array([s[0], s[0], s[0] + s[1]])}.get(
+            ob.type, lambda: s)()
         rot = np.zeros(9)
         mujoco.mju_quat2Mat(rot, np.asarray(ob.quat, float))
-        local = rng.uniform(-1.0, 1.0, (60, 3)) * (1.5 * half + 0.3)
+        box = rng.uniform(-1.0, 1.0, (30, 3)) * (1.5 * half + 0.3)
+        surf = _surface_local(ob, 2000)
+        radial = surf[rng.integers(0, len(surf), 30)] * rng.uniform(0.3, 1.6, (30, 1))  # ~half inside
+        local = np.concatenate([box, radial])
         cols.append(np.asarray(ob.pos) + local @ rot.reshape(3, 3).T)
     pts = np.concatenate(cols).astype(np.float32)
-    dist = np.asarray(jax.jit(metrics.geom_distances, static_argnums=0)(og, mx, d, pts))
+    dist = np.asarray(jax.jit(metrics.geom_distances)(og, mx, d, pts))
     assert dist.shape == (pts.shape[0], len(ROTATED))
     for j, ob in enumerate(ROTATED):
         p = pts[60 * j:60 * (j + 1)].astype(np.float64)
@@ -127,9 +139,9 @@ def test_signed_distances_match_brute_force_on_rotated_geoms():
         else:
             np.testing.assert_allclose(ours, bf, atol=1e-2, err_msg=ob.type)
     # The nearest-obstacle distance is the row minimum; chunking does not change it.
-    near = np.asarray(metrics.obstacle_distance(og, mx, d, pts))
+    near = np.asarray(_obstacle_distance(og, mx, d, pts))
     np.testing.assert_allclose(near, dist.min(axis=1), rtol=0, atol=1e-6)
-    np.testing.assert_allclose(np.asarray(metrics.obstacle_distance(og, mx, d, pts, chunk=64)), near, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(_obstacle_distance(og, mx, d, pts, chunk=64)), near, atol=1e-6)
 
 
 def test_known_distances():
@@ -151,7 +163,7 @@ def test_known_distances():
         [10.0, 10.0, 2.25],  # ellipsoid minor axis: 1.0
         [10.0, 12.0, 1.0],  # ellipsoid middle axis: 1.5
     ], np.float32)
-    dist = np.asarray(metrics.geom_distances(og, mx, d, pts))
+    dist = np.asarray(jax.jit(metrics.geom_distances)(og, mx, d, pts))
     want = {(0, 0): 1.5, (1, 0): -0.3, (2, 1): 0.5, (3, 1): -0.1, (4, 2): 0.3, (5, 2): 0.3, (6, 3): 1.0,
             (7, 3): 1.0, (8, 3): 1.5}
     for (i, j), v in want.items():
@@ -161,6 +173,29 @@ def test_known_distances():
                                [0.5, np.linalg.norm([0.5, 0.3, 0.2]), 1.2, 1.5], rtol=1e-6)
 
 
+def _ellipsoid_exact(q, s):
+    """float64 bisection for the root of |s q / (s^2 + t)| = 1 (outside points)."""
+    y, lo, hi = np.abs(q), 0.0, float(np.max(s) * np.linalg.norm(q) + 1.0)
+    for _ in range(100):
+        t = 0.5 * (lo + hi)
+        lo, hi = (t, hi) if np.linalg.norm(s * y / (s * s + t)) > 1 else (lo, t)
+    return np.linalg.norm(y - s * s * y / (s * s + lo))
+
+
+def test_ellipsoid_newton_is_tight_and_conservative():
+    rng = np.random.default_rng(7)
+    for s in ((4.0, 0.2, 0.2), (5.0, 5.0, 0.1)):
+        s = np.asarray(s)
+        u = rng.normal(size=(200, 3))
+        surf = u / np.linalg.norm(u, axis=1, keepdims=True) * s
+        normal = surf / s ** 2
+        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+        q = surf + normal * rng.uniform(1e-3, 20.0, (200, 1))  # outside, near to far
+        ours = np.asarray(jax.jit(metrics.ellipsoid_distance)(jnp.asarray(q, jnp.float32), jnp.asarray(s, jnp.float32)))
+        exact = np.array([_ellipsoid_exact(p, s) for p in q])
+        assert np.all(ours <= exact + 5e-5) and np.all(ours >= exact - 5e-5)
+
+
 def test_batched_model_vmap_and_moving_mocap():
     obs = [Obstacle("sphere", (2.0, 0.0, 1.0), (0.5,)), Obstacle("box", (0.0, 3.0, 1.0), (0.5, 0.5, 0.5), mocap=True)]
     world, mx, d, og = _scene(obs)
@@ -168,12 +203,13 @@ def test_batched_model_vmap_and_moving_mocap():
     sphere_id = int(og.geom[0])
     mx_b = jax.vmap(lambda r: mx.replace(geom_size=mx.geom_size.at[sphere_id, 0].set(r)))(radii)
     pts = jnp.array([[0.0, 0.0, 1.0], [0.0, 5.0, 1.0]])
-    dist = jax.vmap(metrics.obstacle_distance, in_axes=(None, 0, None, None))(og, mx_b, d, pts)
+    dist = jax.jit(jax.vmap(metrics.obstacle_distance, in_axes=(None, 0, None, None)))(og, mx_b, d, pts)
     np.testing.assert_allclose(np.asarray(dist[:, 0]), 2.0 - np.asarray(radii), atol=1e-6)
     np.testing.assert_allclose(np.asarray(dist[:, 1]), 1.5, atol=1e-6)
     # Moving the mocap box moves its distance field (poses read from geom_xpos after kinematics).
-    d2 = mjx.kinematics(mx, d.replace(mocap_pos=d.mocap_pos.at[0].set(jnp.array([0.0, 4.0, 1.0]))))
-    assert float(metrics.obstacle_distance(og, mx, d2, pts)[1]) == pytest.approx(0.5, abs=1e-6)
+    d2 = jax.jit(mjx.kinematics)(mx, d.replace(mocap_pos=d.mocap_pos.at[0].set(jnp.array([0.0, 4.0, 1.0]))))
+    np.testing.assert_allclose(np.asarray(d2.geom_xpos[og.geom[0]]), np.asarray(d.geom_xpos[og.geom[0]]), atol=1e-6)
+    assert float(_obstacle_distance(og, mx, d2, pts)[1]) == pytest.approx(0.5, abs=1e-6)
 
 
 def test_gradient_is_finite_and_matches_finite_differences():
@@ -188,7 +224,7 @@ def test_gradient_is_finite_and_matches_finite_differences():
     fd = np.stack([(np.asarray(f(pts + eps * e)) - np.asarray(f(pts - eps * e))) / (2 * eps)
                    for e in np.eye(3, dtype=np.float32)], axis=-1)
     np.testing.assert_allclose(np.asarray(g)[:-1], fd[:-1], atol=2e-2)
-    dist, normal = metrics.obstacle_distance_and_normal(og, mx, d, pts[:-1])
+    dist, normal = jax.jit(metrics.obstacle_distance_and_normal)(og, mx, d, pts[:-1])
     np.testing.assert_allclose(np.asarray(dist), np.asarray(f(pts[:-1])), atol=1e-6)
     np.testing.assert_allclose(np.linalg.norm(np.asarray(normal), axis=-1), 1.0, atol=1e-5)
     # Outside, a step along the normal increases the distance by the step (exact distance fields).
@@ -196,25 +232,25 @@ def test_gradient_is_finite_and_matches_finite_differences():
     step = np.asarray(f(pts[:-1] + 0.01 * normal)) - np.asarray(dist)
     np.testing.assert_allclose(step[out], 0.01, atol=1e-3)
     # Drone-drone gradient is finite even for coincident drones.
-    gd = jax.grad(lambda p: jnp.sum(metrics.drone_distances(p, 0.15)))(jnp.zeros((3, 3)).at[2, 0].set(1.0))
+    gd = jax.jit(jax.grad(lambda p: jnp.sum(metrics.drone_distances(p, 0.15))))(jnp.zeros((3, 3)).at[2, 0].set(1.0))
     assert np.all(np.isfinite(np.asarray(gd)))
 
 
 def test_drone_distances_inactive_and_chunked():
     pos = jnp.array([[0.0, 0.0, 1.0], [3.0, 0.0, 1.0], [0.4, 0.0, 1.0]])
     r = jnp.array([0.1, 0.2, 0.1])
-    c = np.asarray(metrics.drone_distances(pos, r))
+    c = np.asarray(_drone_distances(pos, r))
     np.testing.assert_allclose(c, [0.2, 2.6 - 0.3, 0.2], atol=1e-6)
-    c = np.asarray(metrics.drone_distances(pos, r, jnp.array([True, True, False])))
+    c = np.asarray(_drone_distances(pos, r, jnp.array([True, True, False])))
     np.testing.assert_allclose(c[:2], [2.7, 2.7], atol=1e-6)
     assert c[2] == metrics.FAR
-    one = np.asarray(metrics.drone_distances(pos[:1], 0.1))
+    one = np.asarray(_drone_distances(pos[:1], 0.1))
     assert one[0] == metrics.FAR
     rng = np.random.default_rng(2)
     p = jnp.asarray(rng.uniform(-5, 5, (37, 3)), jnp.float32)
     act = jnp.asarray(rng.uniform(size=37) > 0.2)
-    np.testing.assert_allclose(np.asarray(metrics.drone_distances(p, 0.15, act, chunk=8)),
-                               np.asarray(metrics.drone_distances(p, 0.15, act)), atol=1e-6)
+    np.testing.assert_allclose(np.asarray(_drone_distances(p, 0.15, act, chunk=8)),
+                               np.asarray(_drone_distances(p, 0.15, act)), atol=1e-6)
 
 
 def test_clearance_terms_and_from_data():
@@ -222,22 +258,23 @@ def test_clearance_terms_and_from_data():
     start = [(0.0, 0.0, 2.0), (0.0, 1.0, 2.0), (0.0, -5.0, 0.5)]
     world, mx, d, og = _scene(obs, start=start)
     pos = jnp.asarray(start, jnp.float32)
-    terms = metrics.clearance_terms(og, mx, d, pos, 0.15)
+    terms = jax.jit(metrics.clearance_terms)(og, mx, d, pos, 0.15)
     np.testing.assert_allclose(np.asarray(terms.drone), [0.7, 0.7, np.sqrt(27.25) - 0.3], atol=1e-5)
     np.testing.assert_allclose(np.asarray(terms.obstacle)[0], 2.0 - 0.5 - 0.15, atol=1e-5)
     np.testing.assert_allclose(np.asarray(terms.floor), [1.85, 1.85, 0.35], atol=1e-6)
-    c = np.asarray(metrics.clearance(og, mx, d, pos, 0.15))
+    c = np.asarray(_clearance(og, mx, d, pos, 0.15))
     np.testing.assert_allclose(c, [0.7, 0.7, 0.35], atol=1e-5)
-    np.testing.assert_allclose(np.asarray(metrics.clearance_from_data(og, mx, d)), c, atol=1e-5)
-    parked = np.asarray(metrics.clearance(og, mx, d, pos, 0.15, jnp.array([True, False, True])))
+    np.testing.assert_allclose(np.asarray(jax.jit(metrics.clearance_from_data)(og, mx, d)), c, atol=1e-5)
+    parked = np.asarray(_clearance(og, mx, d, pos, 0.15, jnp.array([True, False, True])))
     np.testing.assert_allclose(parked, [1.35, metrics.FAR, 0.35], atol=1e-5)
     _, mx_nf, d_nf, og_nf = _scene([], start=start, floor=False)
-    c_nf = np.asarray(metrics.clearance(og_nf, mx_nf, d_nf, pos, 0.15))
+    c_nf = np.asarray(_clearance(og_nf, mx_nf, d_nf, pos, 0.15))
     np.testing.assert_allclose(c_nf, [0.7, 0.7, np.sqrt(27.25) - 0.3], atol=1e-5)
 
 
 def _clearance_traj(og, mx, d, pos_t, radius):
-    return np.asarray(jax.vmap(lambda p: metrics.clearance(og, mx, d, p, radius))(jnp.asarray(pos_t, jnp.float32)))
+    per_step = jax.jit(jax.vmap(lambda p: metrics.clearance(og, mx, d, p, radius)))
+    return np.asarray(per_step(jnp.asarray(pos_t, jnp.float32)))
 
 
 def test_two_drones_passing_known_min_clearance():

@@ -1,5 +1,7 @@
 """Policy network variants (shapes, parameter counts, circular equivariance, memory) and the loss terms."""
 
+import json
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -7,7 +9,7 @@ import pytest
 
 from panodp_mjx import losses as L
 from panodp_mjx import policy as P
-from panodp_mjx.config import PanoramaConfig
+from panodp_mjx.config import PanoramaConfig, from_dict, to_dict
 from panodp_mjx.errors import ConfigError
 
 B = 3
@@ -42,6 +44,13 @@ def test_default_configs():
     assert P.policy_config("panodp").azimuth_stride == 8
     small = P.policy_config("panodp", pano=PanoramaConfig(height=24, width=128, pool=(2, 2)))
     assert small.input_hw == (12, 64)
+
+
+def test_config_round_trip_hashable():
+    for v in P.VARIANTS:
+        cfg = P.policy_config(v)
+        back = from_dict(P.PolicyConfig, json.loads(json.dumps(to_dict(cfg))))
+        assert back == cfg and hash(back) == hash(cfg)
 
 
 @pytest.mark.parametrize("kwargs, field", [

@@ -17,6 +17,7 @@ from panodp_mjx.errors import SceneError
 from panodp_mjx.world import GROUP_VISUAL, Obstacle, build_world, info_from_model
 
 TOL_M = 1e-4  # agreement with mj_ray (m)
+FP_TOL_M = 1e-5  # float32 rounding between two compilations of the same computation (m)
 D_MAX = 24.0
 SMALL_SENSOR = SensorConfig(width=12, height=10, fov_deg=100.0)  # 4 cameras × 120 rays
 TYPES = ("sphere", "capsule", "ellipsoid", "box")
@@ -145,7 +146,8 @@ def test_self_exclusion_sees_peers_not_self():
     expected = np.array([[3.0 - r, D_MAX, D_MAX, D_MAX], [3.0 - r, D_MAX, D_MAX, D_MAX]])
     np.testing.assert_allclose(got, expected, atol=TOL_M)
     # The same origins cast as "drone 1" for both rows: row 0 now sees its own proxy from inside (exit at r).
-    got_other = raycast.cast(geoms, mx, d, start, dirs, D_MAX, 8, self_index=jnp.array([1, 1]))
+    as_drone_1 = jax.jit(lambda mx, d: raycast.cast(geoms, mx, d, start, dirs, D_MAX, 8, self_index=jnp.ones(2, int)))
+    got_other = as_drone_1(mx, d)
     np.testing.assert_allclose(np.asarray(got_other)[0], [r, r, r, r], atol=TOL_M)
 
 
@@ -188,9 +190,9 @@ def test_culling_exact_when_k_covers_groups_and_chunking_identical():
     ref = mj_ray_depth(world.model, data, origin, dirs, world.info.drone_body, (1, 1, 0, 0, 0, 0), D_MAX)
     np.testing.assert_allclose(exact, ref, atol=TOL_M, rtol=0)
     chunked = np.asarray(jit_cast(geoms, k=k_all, chunk=2, cand_block=3)(mx, d, origin, dirs))
-    np.testing.assert_array_equal(chunked, exact)
+    np.testing.assert_allclose(chunked, exact, atol=FP_TOL_M, rtol=0)  # same math, other fusion: rounding only
     flat = np.asarray(jit_cast(geoms, k=k_all)(mx, d, origin, dirs.reshape(5, 300, 3)))
-    np.testing.assert_array_equal(flat, exact.reshape(5, 300))
+    np.testing.assert_allclose(flat, exact.reshape(5, 300), atol=FP_TOL_M, rtol=0)
     # Few candidates: geoms can only disappear (never nearer than exact), and some do.
     culled = np.asarray(jit_cast(geoms, k=1)(mx, d, origin, dirs))
     assert np.all(culled >= exact - TOL_M) and np.any(culled > exact + TOL_M)
@@ -253,5 +255,5 @@ def test_no_gradient_and_hashable():
     assert hash(geoms) == hash(raycast.SensedGeoms.from_model(world.model, world.info, SensorConfig()))
     origin = jnp.asarray(drone_origins(world, data))
     dirs = jnp.asarray(random_dirs(np.random.default_rng(10), (2, 50)))
-    g = jax.grad(lambda o: raycast.cast(geoms, mx, d, o, dirs, D_MAX, 4).sum())(origin)
+    g = jax.jit(jax.grad(lambda o: raycast.cast(geoms, mx, d, o, dirs, D_MAX, 4).sum()))(origin)
     assert np.all(np.asarray(g) == 0)

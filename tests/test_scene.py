@@ -14,6 +14,9 @@ from panodp_mjx.config import EvalConfig, SceneConfig
 from panodp_mjx.errors import ConfigError, SceneError
 from panodp_mjx.world import info_from_model
 
+# Generated coordinates are rounded to 6 significant digits (scene.quantize_for_xml): geometric identities hold
+# to QUANT_TOL_M in metres for arenas of tens of metres.
+QUANT_TOL_M = 1e-3
 SMALL = SceneConfig(n_agents=16, min_ring_radius_m=8.0, density=1.0, seed=3)
 
 
@@ -55,7 +58,7 @@ def test_ring_geometry_goals_opposite_spacing_layers(n):
     assert start.shape == (n, 3) and sum(counts) == n
     assert radius == pytest.approx(max(cfg.min_ring_radius_m, cfg.ring_radius_per_sqrt_agent_m * math.sqrt(n)))
     np.testing.assert_allclose(np.linalg.norm(start[:, :2], axis=1), radius)
-    np.testing.assert_allclose(goal[:, :2], -start[:, :2], atol=1e-9)
+    np.testing.assert_allclose(goal[:, :2], -start[:, :2], atol=1e-9)  # ring_layout is not quantized
     np.testing.assert_array_equal(goal[:, 2], start[:, 2])
     z = scene.layer_altitudes(len(counts), cfg)
     for l, n_l in enumerate(counts):
@@ -65,7 +68,7 @@ def test_ring_geometry_goals_opposite_spacing_layers(n):
     # Fewest layers: one layer fewer would break the spacing.
     if len(counts) > 1:
         assert 2 * math.pi * radius / math.ceil(n / (len(counts) - 1)) < cfg.spacing_m
-    assert np.min(np.diff(z)) == pytest.approx(cfg.layer_gap_m) if len(z) > 1 else True
+    np.testing.assert_allclose(np.diff(z), cfg.layer_gap_m)
 
 
 def test_benchmark_sizes():
@@ -83,8 +86,8 @@ def test_density_count_and_clear_discs(density):
     assert n_expected == round(density * math.pi * scene.ring_radius(16, cfg) ** 2 / cfg.density_area_m2)
     assert len(pos) == n_expected
     anchors = np.concatenate([world.info.start_w, world.info.goal_w])
-    assert np.all(horizontal_clearance(pos, size[:, 0], anchors) >= cfg.clear_radius_m)
-    assert np.all(np.linalg.norm(pos[:, :2], axis=1) <= scene.ring_radius(16, cfg))
+    assert np.all(horizontal_clearance(pos, size[:, 0], anchors) >= cfg.clear_radius_m - QUANT_TOL_M)
+    assert np.all(np.linalg.norm(pos[:, :2], axis=1) <= scene.ring_radius(16, cfg) + QUANT_TOL_M)
     z_lo, z_hi = scene.obstacle_altitude_range(16, cfg)
     assert np.all((pos[:, 2] >= z_lo) & (pos[:, 2] <= z_hi))
     lo, hi = cfg.obstacle_radius_m
@@ -100,11 +103,12 @@ def test_yaw_rotates_starts_goals_obstacles_and_motion():
     base = scene.circle_swap(scene_cfg(dynamic_fraction=0.5))
     turned = scene.circle_swap(scene_cfg(dynamic_fraction=0.5, yaw_rad=yaw))
     rot = scene.yaw_matrix(yaw)
-    np.testing.assert_allclose(turned.info.start_w, base.info.start_w @ rot.T, atol=1e-9)
-    np.testing.assert_allclose(turned.info.goal_w, base.info.goal_w @ rot.T, atol=1e-9)
-    np.testing.assert_allclose(obstacle_arrays(turned)[0], obstacle_arrays(base)[0] @ rot.T, atol=1e-9)
-    np.testing.assert_allclose(turned.info.mocap_center, base.info.mocap_center @ rot.T, atol=1e-9)
-    np.testing.assert_allclose(turned.info.mocap_motion[:, :3], base.info.mocap_motion[:, :3] @ rot.T, atol=1e-9)
+    tol = dict(atol=QUANT_TOL_M, rtol=0)
+    np.testing.assert_allclose(turned.info.start_w, base.info.start_w @ rot.T, **tol)
+    np.testing.assert_allclose(turned.info.goal_w, base.info.goal_w @ rot.T, **tol)
+    np.testing.assert_allclose(obstacle_arrays(turned)[0], obstacle_arrays(base)[0] @ rot.T, **tol)
+    np.testing.assert_allclose(turned.info.mocap_center, base.info.mocap_center @ rot.T, **tol)
+    np.testing.assert_allclose(turned.info.mocap_motion[:, :3], base.info.mocap_motion[:, :3] @ rot.T, **tol)
     np.testing.assert_allclose(turned.info.mocap_motion[:, 3:], base.info.mocap_motion[:, 3:])
 
 
@@ -126,7 +130,7 @@ def test_dynamic_fraction_makes_moving_mocap_obstacles_on_the_same_map():
     radius = moving.model.geom_size[moving.info.obstacle_geom[moving.info.obstacle_mocap >= 0], 0]
     excursion = np.linalg.norm(motion[:, :2], axis=1)
     clear = horizontal_clearance(moving.info.mocap_center, radius + excursion, anchors)
-    assert np.all(clear >= SMALL.clear_radius_m - 1e-9)
+    assert np.all(clear >= SMALL.clear_radius_m - QUANT_TOL_M)
 
 
 def test_xml_round_trip(tmp_path):
@@ -136,10 +140,12 @@ def test_xml_round_trip(tmp_path):
     info = info_from_model(model)
     assert info.n_drones == 16
     assert [model.body(int(b)).name for b in info.drone_body] == [f"drone_{i}" for i in range(16)]
-    np.testing.assert_allclose(info.start_w, world.info.start_w)
-    np.testing.assert_allclose(info.goal_w, world.info.goal_w)
+    np.testing.assert_array_equal(info.start_w, world.info.start_w)  # bit-identical (quantize_for_xml)
+    np.testing.assert_array_equal(info.goal_w, world.info.goal_w)
     np.testing.assert_array_equal(info.obstacle_geom, world.info.obstacle_geom)
     np.testing.assert_array_equal(info.obstacle_mocap, world.info.obstacle_mocap)
+    for field in ("geom_pos", "geom_size", "geom_quat", "body_pos", "body_quat"):
+        np.testing.assert_array_equal(getattr(model, field), getattr(world.model, field), err_msg=field)
 
 
 def test_episode_length():
@@ -198,7 +204,8 @@ def test_user_obstacles_merged_into_circle_swap(tmp_path):
     assert len(merged.info.obstacle_geom) == len(plain.info.obstacle_geom) + 5
     assert merged.model.nmocap == 1
     gid = mujoco.mj_name2id(merged.model, mujoco.mjtObj.mjOBJ_GEOM, "user_ball")
-    np.testing.assert_allclose(merged.model.geom_pos[gid], scene.rotate_points(np.array([1.0, 0, 2]), 0.5))
+    np.testing.assert_allclose(merged.model.geom_pos[gid], scene.rotate_points(np.array([1.0, 0, 2]), 0.5),
+                               atol=QUANT_TOL_M)
     assert merged.model.geom_type[gid] == mujoco.mjtGeom.mjGEOM_SPHERE
 
 
@@ -241,10 +248,19 @@ def test_bad_config_is_refused_by_field(kw, pattern):
 
 
 def test_overlapping_starts_are_refused():
-    cfg = SceneConfig(n_agents=64, spacing_m=0.32, min_ring_radius_m=1.0, ring_radius_per_sqrt_agent_m=0.4,
+    # One layer of 64 drones 0.32 m apart: above spacing_m, below 2 * drone_radius_m + START_MARGIN_M = 0.4 m.
+    cfg = SceneConfig(n_agents=64, spacing_m=0.31, min_ring_radius_m=1.0, ring_radius_per_sqrt_agent_m=0.4075,
                       density=0.0)
-    with pytest.raises(SceneError, match=r"SceneConfig.spacing_m.*drone 0 and drone 1 starts are 0\.3"):
+    assert scene.layer_counts(64, cfg) == [64]
+    with pytest.raises(SceneError, match=r"SceneConfig.spacing_m.*starts are 0\.3\d\d m apart, need >= .*0\.400"):
         scene.circle_swap(cfg)
+
+
+def test_make_scene_dispatches_by_layout():
+    world = scene.make_scene(scene_cfg())
+    assert world.info.n_drones == 16
+    with pytest.raises(SceneError, match=r"SceneConfig.layout: no scene builder for 'train'.*train_template"):
+        scene.make_scene(SceneConfig(layout="train"))
 
 
 def test_impossible_density_is_refused():
@@ -266,8 +282,7 @@ def test_swap_patterns_are_separated_and_cross_the_field(g):
             d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(g) * 1e9
             assert d.min() >= gap - 1e-5, scene.SWAP_PATTERNS[p]
         travel = np.linalg.norm(goals[p, :g] - starts[p, :g], axis=-1)
-        assert travel.min() >= 2 * half_d - 1e-5 or scene.SWAP_PATTERNS[p] in ("mirror", "shuffle", "swap-mirror")
-        assert travel.min() >= 2 * half_d * 0.9, scene.SWAP_PATTERNS[p]
+        assert travel.min() >= 2 * half_d - 1e-5, scene.SWAP_PATTERNS[p]  # every drone crosses the field
 
 
 @pytest.fixture(scope="module")
@@ -311,5 +326,5 @@ def test_apply_train_world_batches_into_mjx_step(template):
     d_b = jax.jit(jax.vmap(mjx.step, in_axes=(in_axes, 0)))(mx_b, d_b)
     assert d_b.qpos.shape == (2, mx.nq)
     np.testing.assert_allclose(d_b.geom_xpos[:, info.obstacle_geom], tw.obstacle_pos, atol=1e-5)
-    np.testing.assert_allclose(d_b.xpos[:, info.drone_body], tw.body_pos, atol=1e-3)
+    np.testing.assert_allclose(d_b.xpos[:, info.drone_body], tw.body_pos, atol=0.01)  # one step of free fall
     np.testing.assert_allclose(mx_b.geom_size[:, info.obstacle_geom, 0], tw.obstacle_radius)

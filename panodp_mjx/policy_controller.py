@@ -1,0 +1,68 @@
+"""`panodp` / `dpd` controllers: a trained policy (shipped under assets/policies/ or any exported checkpoint)."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any
+
+import jax
+
+from panodp_mjx import checkpoint, observation, policy
+from panodp_mjx.config import PanoramaConfig, SensorConfig, from_dict
+from panodp_mjx.controllers.base import Observation, register
+from panodp_mjx.errors import ConfigError
+
+ASSETS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets", "policies")
+
+
+def shipped_policy_dir(variant: str) -> str:
+    return os.path.join(ASSETS, variant)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PolicyController:
+    """Runs the shared policy on every drone from its own panorama (or forward image) and state vector."""
+
+    pcfg: policy.PolicyConfig
+    params: Any
+    sensor: SensorConfig
+    pano: PanoramaConfig
+    name: str = "panodp"
+    checkpoint_dir: str = ""
+    needs_panorama: bool = True
+    privileged: bool = False
+
+    def init(self, n_drones: int, rng: jax.Array):
+        return policy.initial_carry(self.pcfg, n_drones)
+
+    def act(self, carry, obs: Observation, rng: jax.Array):
+        carry, a_yaw, _ = policy.apply(self.params, self.pcfg, carry, obs.panorama, obs.state_vec)
+        return carry, observation.from_yaw(a_yaw, obs.yaw)
+
+
+def load(checkpoint_dir: str, name: str | None = None) -> PolicyController:
+    """Loads an exported policy directory (params.msgpack + meta.json)."""
+    meta = checkpoint.read_meta(checkpoint_dir)
+    pcfg = from_dict(policy.PolicyConfig, meta["policy"], where=f"{checkpoint_dir}/meta.json:policy")
+    tc = meta.get("train_config", {})
+    sensor = from_dict(SensorConfig, tc.get("sensor"), where=f"{checkpoint_dir}/meta.json:train_config.sensor")
+    pano = from_dict(PanoramaConfig, tc.get("pano"), where=f"{checkpoint_dir}/meta.json:train_config.pano")
+    target = policy.init_params(pcfg, jax.random.PRNGKey(0))
+    params, _ = checkpoint.load_policy(checkpoint_dir, target)
+    return PolicyController(pcfg=pcfg, params=params, sensor=sensor, pano=pano, name=name or pcfg.variant,
+                            checkpoint_dir=checkpoint_dir)
+
+
+def _factory(variant: str):
+    def make(checkpoint: str | None = None) -> PolicyController:
+        path = checkpoint or shipped_policy_dir(variant)
+        if not os.path.isdir(path):
+            raise ConfigError(f"--checkpoint: {path} does not exist (no shipped {variant} policy; train one with "
+                              f"`panodp train --config {variant}` and pass --checkpoint RUN/policy)")
+        return load(path, name=variant)
+    return make
+
+
+register("panodp")(_factory("panodp"))
+register("dpd")(_factory("dpd"))

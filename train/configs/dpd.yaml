@@ -1,0 +1,20 @@
+# DPD-dagger: the same training, one forward ~79 deg camera (64 x 48) instead of the panorama.
+name: dpd
+variant: dpd
+batch_drones: 1024
+drones_per_world: 8
+horizon: 165
+iters: 50000
+lr: 0.001
+lr_final: 0.00001
+grad_decay: 0.4
+grad_clip: 1.0
+margin_range: [0.1, 0.3]
+scene:
+  layout: train
+  train_yaw_max_rad: 0.75
+sensor:
+  cam_yaws_deg: [0.0]
+  fov_deg: 79.0
+  width: 64
+  height: 48

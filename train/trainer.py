@@ -1,0 +1,181 @@
+"""`panodp train`: the training loop around panodp_mjx.training (configs, checkpoints, logs, curves)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import signal
+import time
+
+import jax
+import numpy as np
+from tqdm.auto import tqdm
+
+from panodp_mjx import checkpoint, policy, training
+from panodp_mjx.config import from_dict, load_yaml, to_dict
+from panodp_mjx.errors import ConfigError
+
+CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "configs")
+LOG_FILE = "log.jsonl"
+CURVE_FILE = "curves.png"
+CONFIG_FILE = "config.yaml"
+# Table-I columns (paper) in the order the log and the curves show them.
+TABLE_KEYS = ("loss", "succ", "ar", "col", "l_v", "l_obj", "jerk", "snap", "acc", "g_aff", "speed")
+
+
+def available_configs() -> list[str]:
+    return sorted(f[:-5] for f in os.listdir(CONFIG_DIR) if f.endswith(".yaml"))
+
+
+def load_config(name_or_path: str, overrides: dict | None = None) -> training.TrainConfig:
+    """A TrainConfig from a YAML path or a name in train/configs; unknown keys and bad values are refused."""
+    path = name_or_path if os.path.isfile(name_or_path) else os.path.join(CONFIG_DIR, f"{name_or_path}.yaml")
+    if not os.path.isfile(path):
+        raise ConfigError(f"{name_or_path}: no such config file or name; names: {available_configs()}")
+    tc = load_yaml(training.TrainConfig, path)
+    if overrides:
+        tc = from_dict(training.TrainConfig, {**to_dict(tc), **overrides}, where=path)
+    return tc
+
+
+def _write_yaml(tc: training.TrainConfig, path: str) -> None:
+    import yaml
+    with open(path, "w") as f:
+        yaml.safe_dump(to_dict(tc), f, sort_keys=False)
+
+
+def read_log(run_dir: str) -> list[dict]:
+    path = os.path.join(run_dir, LOG_FILE)
+    if not os.path.isfile(path):
+        return []
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def plot_curves(run_dir: str, rows: list[dict] | None = None, title: str | None = None) -> str | None:
+    """Training curves (the Table-I metrics against iteration) as a PNG beside the checkpoints."""
+    rows = read_log(run_dir) if rows is None else rows
+    if not rows:
+        return None
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    keys = [k for k in TABLE_KEYS if k in rows[0]]
+    cols = 4
+    fig, axes = plt.subplots(math.ceil(len(keys) / cols), cols, figsize=(4 * cols, 2.6 * math.ceil(len(keys) / cols)))
+    it = np.array([r["iter"] for r in rows])
+    for ax, k in zip(np.ravel(axes), keys):
+        y = np.array([r[k] for r in rows], float)
+        ax.plot(it, y, lw=0.8, alpha=0.5)
+        if len(y) >= 5:
+            w = max(1, len(y) // 20)
+            ax.plot(it[w - 1:], np.convolve(y, np.ones(w) / w, mode="valid"), lw=1.5)
+        ax.set_title(k)
+        ax.set_xlabel("iteration")
+        ax.grid(alpha=0.3)
+    for ax in np.ravel(axes)[len(keys):]:
+        ax.axis("off")
+    fig.suptitle(title or os.path.basename(os.path.abspath(run_dir)))
+    fig.tight_layout()
+    out = os.path.join(run_dir, CURVE_FILE)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
+
+
+def _log_row(log: dict, it: int, wall: float, iter_s: float, skipped: int) -> dict:
+    row = {"iter": it, "wall_s": round(wall, 2), "iter_s": round(iter_s, 4), "skipped": skipped}
+    for k, v in jax.device_get(log).items():
+        row[k] = float(v)
+    return row
+
+
+def export(run_dir: str, tr: training.Trainer, ts, extra: dict) -> str:
+    meta = {"variant": tr.tc.variant, "policy": to_dict(tr.pcfg), "train_config": to_dict(tr.tc),
+            "iteration": int(ts.step), **extra}
+    return checkpoint.export_policy(os.path.join(run_dir, "policy"), ts.params, meta)
+
+
+def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minutes: float | None = None,
+        resume: bool = False, progress: bool = True) -> dict:
+    """Trains until `iters` total iterations (default tc.iters) or `minutes` of wall time; returns a summary.
+
+    Checkpoints (Orbax) every tc.checkpoint_minutes and at the end, with the exported policy, the JSONL log and
+    the curves PNG in `run_dir`. With resume=True the newest checkpoint in run_dir is restored (same step count,
+    optimizer state and RNG) and the log is appended.
+    """
+    os.makedirs(run_dir, exist_ok=True)
+    _write_yaml(tc, os.path.join(run_dir, CONFIG_FILE))
+    tr = training.make_trainer(tc)
+    ts = tr.init_state()
+    print(f"[train] {tc.name}: variant={tc.variant} params={policy.param_count(ts.params):,} "
+          f"B={tc.batch_drones} ({tc.n_worlds} worlds x {tc.drones_per_world}) T={tc.horizon} "
+          f"devices={len(tr.mesh.devices.ravel())}x{jax.devices()[0].device_kind}", flush=True)
+    ckpts = checkpoint.list_checkpoints(run_dir)
+    if resume and ckpts:
+        ts = jax.device_put(checkpoint.restore_train_state(ckpts[-1], ts), jax.sharding.NamedSharding(tr.mesh,
+                                                                                                     jax.sharding.PartitionSpec()))
+        print(f"[train] resumed {ckpts[-1]} at iteration {int(ts.step)}", flush=True)
+    elif not resume and os.path.exists(os.path.join(run_dir, LOG_FILE)):
+        os.remove(os.path.join(run_dir, LOG_FILE))
+    target = tc.iters if iters is None else min(iters, tc.iters)
+    start_it = int(ts.step)
+    t0 = time.perf_counter()
+    deadline = t0 + 60.0 * minutes if minutes else math.inf
+    last_ckpt = t0
+    compile_s = None
+    stop = {"flag": False}
+    old = signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__("flag", True))
+    bar = tqdm(total=target, initial=start_it, desc=tc.name, unit="it", disable=not progress)
+    logf = open(os.path.join(run_dir, LOG_FILE), "a")
+    row = {}
+    try:
+        while int(ts.step) < target and time.perf_counter() < deadline and not stop["flag"]:
+            t_it = time.perf_counter()
+            ts, log = tr.step(ts)
+            it = int(ts.step)  # blocks until the step is done
+            dt = time.perf_counter() - t_it
+            if compile_s is None:
+                compile_s = dt
+                print(f"[train] first iteration (compile + run) {compile_s:.1f} s", flush=True)
+            bar.update(1)
+            if it % tc.log_every == 0 or it == target or it == start_it + 1:
+                row = _log_row(log, it, time.perf_counter() - t0, dt, int(ts.skipped))
+                logf.write(json.dumps(row) + "\n")
+                logf.flush()
+                bar.set_postfix(loss=f"{row['loss']:.3f}", succ=f"{row.get('succ', float('nan')):.2f}",
+                                skip=row["skipped"])
+            if time.perf_counter() - last_ckpt > 60.0 * tc.checkpoint_minutes:
+                checkpoint.save_train_state(run_dir, it, ts)
+                export(run_dir, tr, ts, {"last_log": row})
+                plot_curves(run_dir, title=tc.name)
+                last_ckpt = time.perf_counter()
+    finally:
+        bar.close()
+        logf.close()
+        signal.signal(signal.SIGTERM, old)
+        it = int(ts.step)
+        checkpoint.save_train_state(run_dir, it, ts)
+        export(run_dir, tr, ts, {"last_log": row})
+        plot_curves(run_dir, title=tc.name)
+    wall = time.perf_counter() - t0
+    summary = {"run_dir": run_dir, "iterations": it, "wall_s": wall, "compile_s": compile_s,
+               "skipped": int(ts.skipped), "last": row}
+    with open(os.path.join(run_dir, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+    print(f"[train] stopped at iteration {it} after {wall:.0f} s; checkpoint and policy in {run_dir}", flush=True)
+    return summary
+
+
+def main(args) -> int:
+    if args.resume:
+        run_dir = args.resume
+        cfg_path = os.path.join(run_dir, CONFIG_FILE)
+        tc = load_config(cfg_path if os.path.isfile(cfg_path) else args.config)
+    else:
+        tc = load_config(args.config)
+        run_dir = args.out or os.path.join("runs", f"{tc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    run(tc, run_dir, iters=args.iters, minutes=args.minutes, resume=bool(args.resume))
+    return 0
