@@ -160,6 +160,8 @@ def timed(fn, *args, repeats: int) -> Timing:
 
 def row(method: str, config: str, scope: str, n_obs: int, sensor: SensorConfig, t: Timing) -> dict:
     rays = n_obs * sensor.n_cams * sensor.width * sensor.height
+    print(f"  measured {method} [{config}] on {scope}: {1e3 * t.median_s:.2f} ms (compile {t.compile_s:.1f} s)",
+          flush=True)
     return dict(method=method, config=config, scope=scope, observations=n_obs, rays=rays, compile_s=t.compile_s,
                 ms=1e3 * t.median_s, rays_per_s=rays / t.median_s, images_per_s=n_obs * sensor.n_cams / t.median_s,
                 obs_per_s=n_obs / t.median_s)
@@ -177,7 +179,7 @@ def accuracy(culled: np.ndarray, dense: np.ndarray) -> dict:
 def dirs_world(R_wb, sensor: SensorConfig):
     """(..., C*H0*W0, 3) world ray directions of every pixel, flattened like sense_depth's image."""
     dirs_b = jnp.asarray(camera_dirs_b(sensor)).reshape(-1, 3)
-    return jnp.einsum("...ij,rj->...ri", R_wb, dirs_b)
+    return jnp.einsum("...ij,rj->...ri", R_wb, dirs_b, precision=jax.lax.Precision.HIGHEST)
 
 
 def culled_config(sensor: SensorConfig) -> str:
@@ -319,6 +321,7 @@ def sensor_variants(args) -> list:
 
 def main(argv=None) -> dict:
     args = parse_args(argv)
+    jax.config.update("jax_default_matmul_precision", "highest")  # mjx.ray's matmuls: no TF32 in the reference
     sensors = sensor_variants(args)
     rng = np.random.default_rng(args.seed)
     res = (run_train if args.layout == "train" else run_big)(args, sensors, rng)

@@ -165,7 +165,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--width", type=int, default=640)
     s.add_argument("--height", type=int, default=480)
     s.add_argument("--fps", type=int, default=15)
-    s.add_argument("--out", required=True, help="output .mp4 (or .gif)")
+    s.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per video second")
+    s.add_argument("--frames", type=int, default=0, help="stop after this many frames (0 = whole episode)")
+    s.add_argument("--at", type=float, default=None, help="time (s) of the frame written for a .png --out "
+                   "(default: half the episode)")
+    s.add_argument("--pano-agents", default=None, metavar="I,J,...",
+                   help="drones whose panoramic depth tiles are shown ('none' = no strip; default: 4 spread over "
+                        "the swarm, or the chase agent)")
+    s.add_argument("--elevation", type=float, default=None, help="overhead camera elevation in degrees "
+                   "(default -75; -90 = straight down)")
+    s.add_argument("--pano-every", type=int, default=1, help="recompute the depth tiles every K frames (CPU cost)")
+    s.add_argument("--drone-scale", type=float, default=None, help="draw drones this many times the proxy size "
+                   "(default: auto in the overhead view, 1 in the chase view)")
+    s.add_argument("--frusta", action="store_true", help="draw the four camera marks on every drone")
+    s.add_argument("--trail-s", type=float, default=2.0, help="trail length in simulated seconds")
+    s.add_argument("--out", required=True, help="output .mp4, .gif or .png (one frame, see --at)")
     s.set_defaults(fn=cmd_render)
     return p
 

@@ -21,6 +21,111 @@ def _check(cond: bool, cls: str, field: str, msg: str) -> None:
 
 
 @dataclasses.dataclass(frozen=True)
+class WindConfig:
+    """Stochastic spatio-temporal wind of the bamboo forest (panodp_mjx/wind.py; docs/SCENES.md).
+
+    u(x, t) = mean_mps + turbulence + gusts, world frame, m/s, added to the per-episode constant wind.
+
+    Attributes:
+      mean_mps: mean of the turbulence part (world x, y, z).
+      std_mps: per-component standard deviation of the turbulence (a Gaussian random field).
+      corr_length_m: correlation length l: corr(r) = exp(-|r|^2 / (2 l^2)) at equal times.
+      corr_time_s: correlation time tau: corr(s) = exp(-s^2 / (2 tau^2)) at one point.
+      n_modes: random Fourier modes K of the turbulence.
+      gust_rate_hz: expected gusts per second (0 = no gusts).
+      gust_amplitude_mps: (min, max) peak gust speed, uniform.
+      gust_duration_s: length T of one "1 - cos" gust.
+      gust_radius_m: spatial scale R of a gust (Gaussian blob, advected with mean_mps).
+      horizon_s: gusts are drawn on [0, horizon_s].
+    """
+
+    mean_mps: Tuple[float, float, float] = (0.5, 0.0, 0.0)
+    std_mps: Tuple[float, float, float] = (0.8, 0.8, 0.2)
+    corr_length_m: float = 3.0
+    corr_time_s: float = 2.0
+    n_modes: int = 64
+    gust_rate_hz: float = 0.1
+    gust_amplitude_mps: Tuple[float, float] = (1.5, 3.0)
+    gust_duration_s: float = 2.0
+    gust_radius_m: float = 5.0
+    horizon_s: float = 300.0
+
+    def __post_init__(self):
+        c = "WindConfig"
+        _check(len(self.mean_mps) == 3, c, "mean_mps", "must be three numbers")
+        _check(len(self.std_mps) == 3 and min(self.std_mps) >= 0, c, "std_mps", "must be three numbers >= 0")
+        _check(self.corr_length_m > 0, c, "corr_length_m", "must be > 0")
+        _check(self.corr_time_s > 0, c, "corr_time_s", "must be > 0")
+        _check(isinstance(self.n_modes, int) and self.n_modes >= 1, c, "n_modes", "must be an integer >= 1")
+        _check(self.gust_rate_hz >= 0, c, "gust_rate_hz", "must be >= 0")
+        lo, hi = self.gust_amplitude_mps
+        _check(0 <= lo <= hi, c, "gust_amplitude_mps", f"must satisfy 0 <= min <= max, got {(lo, hi)}")
+        _check(self.gust_duration_s > 0, c, "gust_duration_s", "must be > 0")
+        _check(self.gust_radius_m > 0, c, "gust_radius_m", "must be > 0")
+        _check(self.horizon_s > 0, c, "horizon_s", "must be > 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class BambooConfig:
+    """Bamboo-forest OOD layout (panodp_mjx/bamboo.py; docs/SCENES.md). Lengths in m, angles in degrees.
+
+    Attributes:
+      pattern: 'swap' (two groups cross a rectangular forest from opposite sides) or 'circle' (a circle swap
+        around and through a disc-shaped forest).
+      forest_length_m: forest extent along the crossing direction (world x before the scene yaw), 'swap'.
+      forest_width_m: minimum forest extent across (y); widened to fit the drone lines, 'swap'.
+      entry_gap_m: distance from the forest edge to the start / goal lines (or ring).
+      max_line_width_m: a start line longer than this is split into altitude layers (layer_gap_m apart).
+      stalks_per_m2: stalk density at SceneConfig.density = 1 (stalks = stalks_per_m2 * density * area).
+      stalk_diameter_m: (min, max) stalk diameter, uniform.
+      stalk_height_m: (min, max) stalk height, uniform.
+      lean_max_deg: stalks lean by U(0, lean_max_deg) in a random direction.
+      segment_length_m: each stalk is a chain of collinear capsules about this long (privileged planners see
+        obstacles as bounding spheres, so shorter segments give them tighter spheres); 0 = one capsule.
+      leaves_per_stalk: thin box leaves per stalk (0 = none), on its upper part.
+      leaf_half_size_m: leaf box half extents (length, width, thickness).
+      leaf_min_height_frac: leaves hang between this fraction of the stalk height and its top.
+      clear_radius_m: no stalk or leaf comes horizontally closer than this to a start or goal.
+      wind: the stochastic wind field used in this layout only.
+    """
+
+    pattern: str = "swap"
+    forest_length_m: float = 14.0
+    forest_width_m: float = 16.0
+    entry_gap_m: float = 3.0
+    max_line_width_m: float = 24.0
+    stalks_per_m2: float = 0.6
+    stalk_diameter_m: Tuple[float, float] = (0.03, 0.07)
+    stalk_height_m: Tuple[float, float] = (4.0, 9.0)
+    lean_max_deg: float = 8.0
+    segment_length_m: float = 1.0
+    leaves_per_stalk: int = 4
+    leaf_half_size_m: Tuple[float, float, float] = (0.12, 0.02, 0.002)
+    leaf_min_height_frac: float = 0.6
+    clear_radius_m: float = 2.0
+    wind: WindConfig = WindConfig()
+
+    def __post_init__(self):
+        c = "BambooConfig"
+        _check(self.pattern in ("swap", "circle"), c, "pattern", f"{self.pattern!r} is not 'swap' or 'circle'")
+        for name in ("forest_length_m", "forest_width_m", "max_line_width_m"):
+            _check(getattr(self, name) > 0, c, name, "must be > 0")
+        _check(self.entry_gap_m >= 0, c, "entry_gap_m", "must be >= 0")
+        _check(self.stalks_per_m2 >= 0, c, "stalks_per_m2", "must be >= 0")
+        for name in ("stalk_diameter_m", "stalk_height_m"):
+            lo, hi = getattr(self, name)
+            _check(0 < lo <= hi, c, name, f"must satisfy 0 < min <= max, got {(lo, hi)}")
+        _check(0 <= self.lean_max_deg < 45, c, "lean_max_deg", "must lie in [0, 45)")
+        _check(self.segment_length_m >= 0, c, "segment_length_m", "must be >= 0")
+        _check(isinstance(self.leaves_per_stalk, int) and self.leaves_per_stalk >= 0, c, "leaves_per_stalk",
+               "must be an integer >= 0")
+        _check(len(self.leaf_half_size_m) == 3 and min(self.leaf_half_size_m) > 0, c, "leaf_half_size_m",
+               "must be three numbers > 0")
+        _check(0 <= self.leaf_min_height_frac <= 1, c, "leaf_min_height_frac", "must lie in [0, 1]")
+        _check(self.clear_radius_m >= 0, c, "clear_radius_m", "must be >= 0")
+
+
+@dataclasses.dataclass(frozen=True)
 class SceneConfig:
     """Circle-swap / training-world geometry. Lengths in metres; see docs/BENCHMARK.md.
 
@@ -46,6 +151,7 @@ class SceneConfig:
       train_density: (min, max) obstacle density rho_obs of training worlds (unit: see `density`).
       train_clear_radius_m: obstacle-free disc around every training start and goal.
       train_yaw_max_rad: psi_max of the random scene rotation psi ~ U(-psi_max, psi_max) (paper Sec. III-F).
+      bamboo: bamboo-forest layout and its wind (layout 'bamboo' only).
     """
 
     layout: str = "circle-swap"
@@ -70,6 +176,7 @@ class SceneConfig:
     train_density: Tuple[float, float] = (0.5, 2.5)
     train_clear_radius_m: float = 1.0
     train_yaw_max_rad: float = 0.75
+    bamboo: BambooConfig = BambooConfig()
 
     def __post_init__(self):
         c = "SceneConfig"
@@ -345,6 +452,6 @@ def replace(obj: T, **changes: Any) -> T:
 
 
 __all__ = [
-    "SceneConfig", "DynamicsConfig", "SensorConfig", "PanoramaConfig", "EvalConfig", "forward_sensor",
+    "WindConfig", "BambooConfig", "SceneConfig", "DynamicsConfig", "SensorConfig", "PanoramaConfig", "EvalConfig", "forward_sensor",
     "from_dict", "load_yaml", "to_dict", "replace", "Sequence",
 ]

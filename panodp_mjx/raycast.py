@@ -10,18 +10,20 @@ Design (one world; vmap over worlds outside):
   drone that owns it (drone i's proxy and every geom on drone i's body → i; -1 otherwise). Traced code never
   branches on data: the groups are Python-level loops over static index arrays.
 * **Planes** (the floor) are intersected analytically with every ray, never culled.
-* **Culling** (per drone and per ray *bundle*, e.g. one camera): of each type group, only the K =
-  ``max_candidates`` geoms with the smallest surface distance (centre distance − bounding radius) are ray-tested,
-  keeping only geoms that are not the drone's own, lie within ``d_max`` of the origin and whose bounding sphere
-  intersects the bundle's cone (axis = mean ray direction, half angle = largest ray angle to it; a conservative
-  test). Selection is ``jax.lax.top_k``.
-  *Approximation*: a geom beyond the K nearest candidates of its type (for that drone and bundle) is invisible.
-  When K >= the number of sensed geoms of every type the result is exact.
-* **Intersection**: the K candidates of a type are visited in blocks of ``cand_block`` by ``lax.scan`` keeping a
-  running minimum, so at most (drones × rays × cand_block) distances exist at once; drones can further be processed
-  in chunks of ``chunk`` by ``lax.map``. The per-type ray math follows MJX's ``ray.py`` (``mjx._src.ray.ray_geom``
-  is the reference) in a numerically steadier form (the discriminant from the closest-approach point) so float32
-  agrees with MuJoCo's float64 ``mj_ray``.
+* **Culling** (per drone and per ray *bundle*: `sense_depth` makes one bundle per camera tile,
+  ``SensorConfig.cull_tile_px``): of each type group, only the K = ``max_candidates`` geoms with the smallest
+  surface distance (centre distance − bounding radius) are ray-tested, keeping only geoms that are not the drone's
+  own, lie within ``d_max`` of the origin and whose bounding sphere meets the bundle's cone (axis = mean ray
+  direction, half angle = largest ray angle to it; a conservative test). Selection is ``jax.lax.top_k``.
+  *Approximation*: a geom beyond the K nearest qualifying geoms of its type (for that drone and bundle) is
+  invisible to the bundle. When K >= the number of sensed geoms of every type the result is exact; smaller
+  bundles (tiles) need a smaller K for the same accuracy.
+* **Intersection**: the K candidates of a type are visited in blocks of ``cand_block`` by ``lax.scan``; inside a
+  block the candidates are unrolled, each an elementwise op on the (drones, bundles, rays) running minimum, so XLA
+  fuses them and no (drones × rays × candidates) array is ever built; drones can further be processed in chunks
+  of ``chunk`` by ``lax.map``. The per-type ray math follows MJX's ``ray.py`` (``mjx._src.ray.ray_geom`` is the
+  reference) in a numerically steadier form (the discriminant from the closest-approach point) and without
+  matmuls (GPUs run float32 matmuls in TF32), so float32 agrees with MuJoCo's float64 ``mj_ray`` to ~1e-5 m.
 
 Depth is an input to the policy, not a differentiable path: every input is ``stop_gradient``ed here.
 """
@@ -29,7 +31,6 @@ Depth is an input to the policy, not a differentiable path: every input is ``sto
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Sequence
 
 import jax
@@ -52,9 +53,9 @@ PLANE, SPHERE, CAPSULE, ELLIPSOID, BOX = (int(t) for t in (
     GeomType.mjGEOM_BOX))
 SUPPORTED_TYPES = (PLANE, SPHERE, CAPSULE, ELLIPSOID, BOX)  # plain ints (compare with model.geom_type)
 NO_OWNER = -1
-CONE_MARGIN_RAD = 1e-3  # slack of the conservative bundle-cone test (float32 rounding of angles)
+CONE_COS_SLACK = 1e-4  # slack (in cosine) of the conservative bundle-cone test (float32 rounding)
 FAR_M = 1e6  # cast_dense_mjx moves excluded geoms this far away (any hit there is beyond d_max)
-DEFAULT_CAND_BLOCK = 8
+DEFAULT_CAND_BLOCK = SensorConfig.candidate_block  # candidates per scan step (unrolled inside the step)
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -294,8 +295,16 @@ ROTATION_INVARIANT = (SPHERE,)
 
 
 def _to_local(xmat, vec):
-    """R^T vec for rotations xmat (..., 3, 3) (columns = local axes in world) and vectors vec (..., 3)."""
+    """R^T vec for rotations xmat (..., 3, 3) (columns = local axes in world) and vectors vec (..., 3).
+
+    Written elementwise (not as a matmul) so it stays exact float32 on GPUs, where matmuls default to TF32.
+    """
     return vec[..., 0:1] * xmat[..., 0, :] + vec[..., 1:2] * xmat[..., 1, :] + vec[..., 2:3] * xmat[..., 2, :]
+
+
+def _from_local(xmat, vec):
+    """R vec (local -> world), elementwise like `_to_local`."""
+    return vec[..., 0:1] * xmat[..., :, 0] + vec[..., 1:2] * xmat[..., :, 1] + vec[..., 2:3] * xmat[..., :, 2]
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -303,29 +312,32 @@ def _to_local(xmat, vec):
 
 
 def bundle_cones(dirs_w):
-    """Cone enclosing each ray bundle: axis (..., 3) = normalised mean direction, half angle (...,) in rad.
+    """Cone enclosing each ray bundle: unit axis (..., 3) = normalised mean direction and the cosine (...,) of
+    its half angle (the largest ray angle to the axis).
 
     Args:
       dirs_w: (..., R, 3) unit ray directions (world frame).
     """
     s = jnp.sum(dirs_w, axis=-2)
-    n = jnp.linalg.norm(s, axis=-1, keepdims=True)
+    n = jnp.sqrt(_dot(s, s))[..., None]
     fallback = jnp.zeros_like(s).at[..., 0].set(1.0)
     axis = jnp.where(n > MINVAL, s / jnp.where(n > MINVAL, n, 1.0), fallback)
-    cos_min = jnp.min(_dot(dirs_w, axis[..., None, :]), axis=-1)
-    return axis, jnp.arccos(jnp.clip(cos_min, -1.0, 1.0))
+    cos_half = jnp.min(_dot(dirs_w, axis[..., None, :]), axis=-1)
+    return axis, jnp.clip(cos_half, -1.0, 1.0)
 
 
-def select_candidates(center_w, rbound, owner, origin_w, self_index, axis_w, half_angle, d_max, k):
+def select_candidates(center_w, rbound, owner, origin_w, self_index, axis_w, cos_half, d_max, k):
     """Indices of the k geoms of one type group each (drone, bundle) must test, nearest surface first.
 
     A geom qualifies for drone n, bundle b when it is not owned by ``self_index[n]``, its bounding sphere comes
-    within ``d_max`` of the origin and intersects the bundle's cone (or contains the origin).
+    within ``d_max`` of the origin and meets the bundle's cone: angle(axis, centre) <= half + asin(rbound/dist)
+    (a ray of the bundle can only hit the sphere then), or the origin is inside it. The test is done on cosines
+    (no inverse trigonometry on the (n, B, G) array) with a small conservative slack.
 
     Args:
       center_w: (G, 3) geom centres (world, m).  rbound: (G,) bounding radii (m).  owner: (G,) owning drone.
       origin_w: (n, 3) ray origins.  self_index: (n,) drone index of each origin.
-      axis_w: (n, B, 3) bundle axes.  half_angle: (n, B) bundle half angles (rad).
+      axis_w: (n, B, 3) bundle axes.  cos_half: (n, B) cosines of the bundle half angles.
       d_max: range (m).  k: static number of candidates, <= G.
 
     Returns:
@@ -337,10 +349,15 @@ def select_candidates(center_w, rbound, owner, origin_w, self_index, axis_w, hal
     ok = (surf <= d_max) & (jnp.asarray(owner)[None, :] != self_index[:, None])  # (n, G)
     inside = dist <= rbound[None, :]
     dist_safe = jnp.where(inside, 1.0, dist)
-    cos_c = jnp.einsum("ngj,nbj->nbg", rel, axis_w) / dist_safe[:, None, :]
-    ang_c = jnp.arccos(jnp.clip(cos_c, -1.0, 1.0))  # (n, B, G)
-    ang_r = jnp.arcsin(jnp.clip(rbound[None, :] / dist_safe, 0.0, 1.0))  # (n, G)
-    in_cone = inside[:, None, :] | (ang_c <= half_angle[..., None] + ang_r[:, None, :] + CONE_MARGIN_RAD)
+    sin_r = jnp.where(inside, 1.0, rbound[None, :] / dist_safe)  # angular radius r of the bounding sphere
+    cos_r = jnp.sqrt(jnp.maximum(1.0 - sin_r * sin_r, 0.0))
+    cos_h = cos_half[..., None]  # (n, B, 1)
+    sin_h = jnp.sqrt(jnp.maximum(1.0 - cos_h * cos_h, 0.0))
+    cos_sum = cos_h * cos_r[:, None, :] - sin_h * sin_r[:, None, :]  # cos(h + r), (n, B, G)
+    sin_sum = sin_h * cos_r[:, None, :] + cos_h * sin_r[:, None, :]
+    everywhere = (sin_sum <= 0.0) & (cos_sum < 0.0)  # h + r >= pi: the cone covers every direction
+    cos_c = _dot(rel[:, None, :, :], axis_w[:, :, None, :]) / dist_safe[:, None, :]
+    in_cone = inside[:, None, :] | everywhere | (cos_c >= cos_sum - CONE_COS_SLACK)
     ok = ok[:, None, :] & in_cone
     score, idx = jax.lax.top_k(jnp.where(ok, -surf[:, None, :], -jnp.inf), k)
     return idx.astype(jnp.int32), score > -jnp.inf
@@ -370,12 +387,12 @@ def _planes_min(group: TypeGroup, arrays, origin_w, dirs_w, self_index):
     return jnp.min(jnp.where(own[:, None, None, :], jnp.inf, x), axis=-1)
 
 
-def _candidates_min(group: TypeGroup, arrays, origin_w, dirs_w, self_index, axis_w, half, d_max, k, cand_block,
-                    running):
+def _candidates_min(group: TypeGroup, arrays, origin_w, dirs_w, self_index, axis_w, cos_half, d_max, k,
+                    cand_block, running):
     """Lowers `running` (n, B, R) by the hits of group's K culled candidates, visited in blocks by lax.scan."""
     center, xmat, size, rbound = arrays
     k = min(k, group.size)
-    idx, valid = select_candidates(center, rbound, group.owner, origin_w, self_index, axis_w, half, d_max, k)
+    idx, valid = select_candidates(center, rbound, group.owner, origin_w, self_index, axis_w, cos_half, d_max, k)
     block = max(1, min(cand_block, k))
     n_blocks = -(-k // block)
     pad = n_blocks * block - k
@@ -394,13 +411,14 @@ def _candidates_min(group: TypeGroup, arrays, origin_w, dirs_w, self_index, axis
         return jnp.moveaxis(a, 2, 0)
 
     def body(run, blk):
+        # Candidates of the block one after another (unrolled): every op is elementwise on (n, B, R), so XLA
+        # fuses the block into few loops and never builds an (n, B, R, block) array.
         p_b, m_b, s_b, ok_b = blk
-        v = dirs_w[..., :, None, :]  # (n, B, R, 1, 3)
-        if rotated:
-            v = _to_local(m_b[:, :, None], v)  # (n, B, R, block, 3)
-        x = hit(p_b[:, :, None], v, s_b[:, :, None])  # (n, B, R, block)
-        x = jnp.where(ok_b[:, :, None, :], x, jnp.inf)
-        return jnp.minimum(run, jnp.min(x, axis=-1)), None
+        for j in range(block):
+            v = _to_local(m_b[:, :, j, None], dirs_w) if rotated else dirs_w  # (n, B, R, 3)
+            x = hit(p_b[:, :, j, None], v, s_b[:, :, j, None])  # (n, B, R)
+            run = jnp.minimum(run, jnp.where(ok_b[:, :, j, None], x, jnp.inf))
+        return run, None
 
     xs = (split(p_local), split(c_xmat), split(c_size), split(valid))
     if n_blocks == 1:
@@ -411,12 +429,12 @@ def _candidates_min(group: TypeGroup, arrays, origin_w, dirs_w, self_index, axis
 def _cast_drones(geoms, arrays, origin_w, dirs_w, self_index, d_max, k, cand_block):
     """cast() for a set of n drones with bundles: dirs_w (n, B, R, 3) -> (n, B, R)."""
     running = jnp.full(dirs_w.shape[:-1], d_max, dirs_w.dtype)
-    axis_w, half = bundle_cones(dirs_w)
+    axis_w, cos_half = bundle_cones(dirs_w)
     for group, arr in zip(geoms.groups, arrays):
         if group.geom_type == PLANE:
             running = jnp.minimum(running, _planes_min(group, arr, origin_w, dirs_w, self_index))
         else:
-            running = _candidates_min(group, arr, origin_w, dirs_w, self_index, axis_w, half, d_max, k,
+            running = _candidates_min(group, arr, origin_w, dirs_w, self_index, axis_w, cos_half, d_max, k,
                                       cand_block, running)
     return running
 
@@ -519,7 +537,7 @@ def sense_depth(geoms: SensedGeoms, mx: mjx.Model, d: mjx.Data, origin_w: jax.Ar
       sensor: cameras, range and culling settings.
     """
     dirs_b = jnp.asarray(tiled_camera_dirs_b(sensor))  # (B, T, 3)
-    dirs_w = jnp.einsum("nij,btj->nbti", jax.lax.stop_gradient(R_wb).astype(dirs_b.dtype), dirs_b)
+    dirs_w = _from_local(jax.lax.stop_gradient(R_wb).astype(dirs_b.dtype)[:, None, None], dirs_b[None])
     depth = cast(geoms, mx, d, origin_w, dirs_w, sensor.d_max_m, sensor.max_candidates, sensor.drone_chunk,
                  cand_block=sensor.candidate_block)
     return untile_depth(depth, sensor)
@@ -530,7 +548,8 @@ def cast_dense_mjx(mx: mjx.Model, d: mjx.Data, origin_w: jax.Array, dirs_w: jax.
     """Dense reference (benchmarks/tests only): ``vmap(mjx.ray)`` over every ray and every geom.
 
     ``mjx.ray``'s ``bodyexclude`` must be static, so drone n's own geoms (``geom_owner == self_index[n]``) are
-    excluded by moving them `FAR_M` along their local z axis in a per-drone copy of ``d.geom_xpos``.
+    excluded by moving them `FAR_M` along their local z axis in a per-drone copy of ``d.geom_xpos``. ``mjx.ray``
+    uses matmuls: on GPUs run it under ``jax.default_matmul_precision("highest")`` for float32 accuracy.
 
     Args:
       origin_w: (N, 3); dirs_w: (N, R, 3) unit; d_max: range (m); geomgroup: six flags;

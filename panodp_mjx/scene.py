@@ -369,7 +369,14 @@ def circle_swap(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
                        name=f"circle_swap_n{cfg.n_agents}_seed{cfg.seed}", drone_visual=drone_visual)
 
 
-SCENE_LAYOUTS = {"circle-swap": circle_swap}  # layout name -> builder(cfg, dyn, obstacles_xml, drone_visual)
+def bamboo(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
+           obstacles_xml: str | os.PathLike | None = None, drone_visual: bool = False) -> World:
+    """The bamboo-forest OOD world (`panodp_mjx.bamboo.bamboo_forest`; imported lazily: it uses this module)."""
+    from panodp_mjx.bamboo import bamboo_forest
+    return bamboo_forest(cfg, dyn, obstacles_xml=obstacles_xml, drone_visual=drone_visual)
+
+
+SCENE_LAYOUTS = {"circle-swap": circle_swap, "bamboo": bamboo}  # name -> builder(cfg, dyn, obstacles_xml, drone_visual)
 
 
 def make_scene(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),

@@ -118,6 +118,7 @@ class Trainer:
     optimizer: optax.GradientTransformation
     mesh: Mesh
     step: Any  # jitted (TrainState) -> (TrainState, dict)
+    loss: Any  # jitted (params, key) -> (total loss, aux dict), no update: for evaluation on fixed worlds
 
     def init_state(self) -> TrainState:
         rng = jax.random.PRNGKey(self.tc.seed)
@@ -239,7 +240,7 @@ def make_trainer(tc: TrainConfig, devices=None) -> Trainer:
     def train_step(ts: TrainState):
         rng, key = jax.random.split(ts.rng)
         (loss, aux), grads = jax.value_and_grad(loss_fn, has_aux=True)(ts.params, key)
-        gnorm = optax.global_norm(grads)
+        gnorm = optax.tree.norm(grads)
         finite = jnp.isfinite(loss) & jnp.isfinite(gnorm)
         updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
         new_params = optax.apply_updates(ts.params, updates)
@@ -251,4 +252,5 @@ def make_trainer(tc: TrainConfig, devices=None) -> Trainer:
         return ts, log
 
     step = jax.jit(train_step, in_shardings=(replicated,), out_shardings=(replicated, replicated), donate_argnums=0)
-    return Trainer(tc=tc, pcfg=pcfg, env=env, template=template, optimizer=optimizer, mesh=mesh, step=step)
+    return Trainer(tc=tc, pcfg=pcfg, env=env, template=template, optimizer=optimizer, mesh=mesh, step=step,
+                   loss=jax.jit(loss_fn))

@@ -32,6 +32,7 @@ class Scene(NamedTuple):
     obs_pos: jax.Array  # (M, 3)
     obs_vel: jax.Array  # (M, 3)
     obs_radius: jax.Array  # (M,)
+    active: jax.Array  # (N,) bool: initial status (False = frozen / parked, an obstacle for the others)
 
 
 class Trace(NamedTuple):
@@ -45,7 +46,7 @@ class Trace(NamedTuple):
     finite: jax.Array  # (T,) all commands finite
 
 
-def scene(pos, goal, v_max=2.0, radius=0.15, obs_pos=None, obs_radius=None, obs_vel=None) -> Scene:
+def scene(pos, goal, v_max=2.0, radius=0.15, obs_pos=None, obs_radius=None, obs_vel=None, active=None) -> Scene:
     pos = np.asarray(pos, np.float32)
     n = pos.shape[0]
     if obs_pos is None:  # one far-away sphere keeps every scene's M equal (stack / vmap over scenes)
@@ -55,7 +56,8 @@ def scene(pos, goal, v_max=2.0, radius=0.15, obs_pos=None, obs_radius=None, obs_
     return Scene(jnp.asarray(pos), jnp.asarray(np.asarray(goal, np.float32)),
                  jnp.full((n,), v_max, jnp.float32) if np.ndim(v_max) == 0 else jnp.asarray(v_max, jnp.float32),
                  jnp.full((n,), radius, jnp.float32), jnp.asarray(obs_pos), jnp.asarray(obs_vel),
-                 jnp.asarray(np.asarray(obs_radius, np.float32)))
+                 jnp.asarray(np.asarray(obs_radius, np.float32)),
+                 jnp.ones((n,), bool) if active is None else jnp.asarray(np.asarray(active, bool)))
 
 
 def stack(scenes) -> Scene:
@@ -111,7 +113,7 @@ def rollout(ctrl, sc: Scene, n_steps: int, rng: jax.Array | None = None) -> Trac
         return (pos, vel, acc, active, carry, key), out
 
     z = jnp.zeros_like(sc.pos)
-    state0 = (sc.pos, z, z, jnp.ones((n,), bool), carry0, rng)
+    state0 = (sc.pos, z, z, sc.active, carry0, rng)
     _, outs = jax.lax.scan(step, state0, jnp.arange(n_steps))
     return Trace(*outs)
 
@@ -138,6 +140,26 @@ def sphere_on_path(v_max: float = 2.0, sep: float = 10.0, z: float = 2.0, r_obs:
     park = [0.0, 100.0, z]
     return scene([[-h, 0.0, z], park], [[h, 0.0, z], park], v_max,
                  obs_pos=[[0.0, offset, z]], obs_radius=[r_obs])
+
+
+def frozen_on_path(v_max: float = 2.0, sep: float = 10.0, z: float = 2.0, offset: float = 0.1) -> Scene:
+    """Drone 0 flies 10 m along x; drone 1 is frozen (inactive) at the midpoint, `offset` off the line."""
+    h = sep / 2
+    mid = [0.0, offset, z]
+    return scene([[-h, 0.0, z], mid], [[h, 0.0, z], mid], v_max, active=[True, False])
+
+
+def pad(sc: Scene, n: int, m: int) -> Scene:
+    """Pads a scene to n drones and m spheres (so scenes of different sizes stack into one vmapped batch): extra
+    drones are parked (inactive, goal = position) 30 m apart on a line 1 km away, extra spheres 1 km below."""
+    k, j = n - sc.pos.shape[0], m - sc.obs_pos.shape[0]
+    assert k >= 0 and j >= 0
+    park = np.stack([1000.0 + 30.0 * np.arange(k), np.zeros(k), np.full(k, 2.0)], -1).astype(np.float32)
+    far = np.tile(np.array([[0.0, 0.0, -1000.0]], np.float32), (j, 1))
+    cat = lambda a, b_: jnp.concatenate([a, jnp.asarray(b_, a.dtype)], axis=0)
+    return Scene(cat(sc.pos, park), cat(sc.goal, park), cat(sc.v_max, np.ones(k)), cat(sc.radius, np.full(k, 0.15)),
+                 cat(sc.obs_pos, far), cat(sc.obs_vel, np.zeros((j, 3))), cat(sc.obs_radius, np.ones(j)),
+                 cat(sc.active, np.zeros(k, bool)))
 
 
 def random_swap(n: int = 32, seed: int = 0, n_spheres: int = 4, ring: float = 8.0, v_max: float = 2.0) -> Scene:

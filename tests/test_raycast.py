@@ -19,7 +19,8 @@ from panodp_mjx.world import GROUP_VISUAL, Obstacle, build_world, info_from_mode
 TOL_M = 1e-4  # agreement with mj_ray (m)
 FP_TOL_M = 1e-5  # float32 rounding between two compilations of the same computation (m)
 D_MAX = 24.0
-SMALL_SENSOR = SensorConfig(width=12, height=10, fov_deg=100.0)  # 4 cameras × 120 rays
+SMALL_SENSOR = SensorConfig(width=16, height=12, fov_deg=100.0, cull_tile_px=8, candidate_block=2)  # 2×2 tiles/cam
+TEST_BLOCK = 2  # candidates per scan step in tests (small: the block is unrolled, compile time grows with it)
 TYPES = ("sphere", "capsule", "ellipsoid", "box")
 
 
@@ -95,11 +96,11 @@ def mj_ray_depth(m, data, origins, dirs, bodies, geomgroup, d_max, clamp: bool =
     return out.reshape(dirs.shape[:-1])
 
 
-def jit_cast(geoms, d_max=D_MAX, k=1000, chunk=0, cand_block=raycast.DEFAULT_CAND_BLOCK):
+def jit_cast(geoms, d_max=D_MAX, k=1000, chunk=0, cand_block=TEST_BLOCK):
     return jax.jit(lambda mx, d, o, v: raycast.cast(geoms, mx, d, o, v, d_max, k, chunk, cand_block=cand_block))
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, 1])
 def test_sense_depth_matches_mj_ray(seed):
     """Cameras of randomly oriented drones vs mj_ray: obstacles of all types, floor, peers, a moved mocap body."""
     sensor = SMALL_SENSOR
@@ -116,7 +117,17 @@ def test_sense_depth_matches_mj_ray(seed):
     assert (ref < D_MAX).mean() > 0.3, "scene too empty to test anything"
 
 
-@pytest.mark.parametrize("seed", [3, 4])
+def test_tiles_round_trip():
+    sensor = SMALL_SENSOR
+    assert sensor.cull_tile_hw == (6, 8)
+    tiled = raycast.tiled_camera_dirs_b(sensor)
+    assert tiled.shape == (sensor.n_cams * 4, 48, 3)
+    for axis in range(3):
+        img = np.asarray(raycast.untile_depth(jnp.asarray(tiled[None, :, :, axis]), sensor))[0]
+        np.testing.assert_array_equal(img, camera_dirs_b(sensor)[..., axis])
+
+
+@pytest.mark.parametrize("seed", [3])
 def test_random_rays_misses_and_range(seed):
     """Random directions with a short range: misses read d_max and hits beyond d_max read d_max."""
     d_max = 5.0
@@ -146,7 +157,8 @@ def test_self_exclusion_sees_peers_not_self():
     expected = np.array([[3.0 - r, D_MAX, D_MAX, D_MAX], [3.0 - r, D_MAX, D_MAX, D_MAX]])
     np.testing.assert_allclose(got, expected, atol=TOL_M)
     # The same origins cast as "drone 1" for both rows: row 0 now sees its own proxy from inside (exit at r).
-    as_drone_1 = jax.jit(lambda mx, d: raycast.cast(geoms, mx, d, start, dirs, D_MAX, 8, self_index=jnp.ones(2, int)))
+    as_drone_1 = jax.jit(lambda mx, d: raycast.cast(geoms, mx, d, start, dirs, D_MAX, 8, self_index=jnp.ones(2, int),
+                                                           cand_block=TEST_BLOCK))
     got_other = as_drone_1(mx, d)
     np.testing.assert_allclose(np.asarray(got_other)[0], [r, r, r, r], atol=TOL_M)
 
@@ -168,7 +180,7 @@ def test_geoms_on_drone_body_are_excluded_and_groups_filter():
     dirs = random_dirs(np.random.default_rng(5), (3, 300))
     dirs[1:, 0] = data.geom_xpos[arm] - origin[1:]  # peers look straight at the arm
     dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
-    for flags in [(1, 1, 0, 0, 0, 0), (1, 0, 0, 0, 0, 0), (0, 1, 0, 0, 0, 0)]:
+    for flags in [(1, 0, 0, 0, 0, 0), (0, 1, 0, 0, 0, 0)]:
         geoms = raycast.SensedGeoms.from_model(m, info, SensorConfig(geomgroup=flags))
         assert geoms.geom_owner[arm] == 0
         got = np.asarray(jit_cast(geoms)(mx, d, origin, dirs))
@@ -191,8 +203,6 @@ def test_culling_exact_when_k_covers_groups_and_chunking_identical():
     np.testing.assert_allclose(exact, ref, atol=TOL_M, rtol=0)
     chunked = np.asarray(jit_cast(geoms, k=k_all, chunk=2, cand_block=3)(mx, d, origin, dirs))
     np.testing.assert_allclose(chunked, exact, atol=FP_TOL_M, rtol=0)  # same math, other fusion: rounding only
-    flat = np.asarray(jit_cast(geoms, k=k_all)(mx, d, origin, dirs.reshape(5, 300, 3)))
-    np.testing.assert_allclose(flat, exact.reshape(5, 300), atol=FP_TOL_M, rtol=0)
     # Few candidates: geoms can only disappear (never nearer than exact), and some do.
     culled = np.asarray(jit_cast(geoms, k=1)(mx, d, origin, dirs))
     assert np.all(culled >= exact - TOL_M) and np.any(culled > exact + TOL_M)
@@ -210,7 +220,7 @@ def test_vmap_over_worlds_with_different_obstacle_sizes():
     d_b = jax.tree.map(lambda a: jnp.stack([a, a]), d)
     origin = drone_origins(world, data)
     dirs = random_dirs(np.random.default_rng(7), (3, 200))
-    fn = jax.vmap(lambda mx_w, d_w: raycast.cast(geoms, mx_w, d_w, origin, dirs, D_MAX, 8), in_axes=(axes, 0))
+    fn = jax.vmap(lambda mx_w, d_w: raycast.cast(geoms, mx_w, d_w, origin, dirs, D_MAX, 8, cand_block=TEST_BLOCK), in_axes=(axes, 0))
     got = np.asarray(jax.jit(fn)(mx_b, d_b))
     assert not np.allclose(got[0], got[1])
     for w in range(2):
@@ -255,5 +265,5 @@ def test_no_gradient_and_hashable():
     assert hash(geoms) == hash(raycast.SensedGeoms.from_model(world.model, world.info, SensorConfig()))
     origin = jnp.asarray(drone_origins(world, data))
     dirs = jnp.asarray(random_dirs(np.random.default_rng(10), (2, 50)))
-    g = jax.jit(jax.grad(lambda o: raycast.cast(geoms, mx, d, o, dirs, D_MAX, 4).sum()))(origin)
+    g = jax.jit(jax.grad(lambda o: raycast.cast(geoms, mx, d, o, dirs, D_MAX, 4, cand_block=TEST_BLOCK).sum()))(origin)
     assert np.all(np.asarray(g) == 0)

@@ -99,16 +99,16 @@ def export(run_dir: str, tr: training.Trainer, ts, extra: dict) -> str:
 
 
 def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minutes: float | None = None,
-        resume: bool = False, progress: bool = True) -> dict:
+        resume: bool = False, progress: bool = True, trainer: training.Trainer | None = None) -> dict:
     """Trains until `iters` total iterations (default tc.iters) or `minutes` of wall time; returns a summary.
 
     Checkpoints (Orbax) every tc.checkpoint_minutes and at the end, with the exported policy, the JSONL log and
     the curves PNG in `run_dir`. With resume=True the newest checkpoint in run_dir is restored (same step count,
-    optimizer state and RNG) and the log is appended.
+    optimizer state and RNG) and the log is appended. `trainer` reuses an already compiled Trainer of `tc`.
     """
     os.makedirs(run_dir, exist_ok=True)
     _write_yaml(tc, os.path.join(run_dir, CONFIG_FILE))
-    tr = training.make_trainer(tc)
+    tr = trainer if trainer is not None else training.make_trainer(tc)
     ts = tr.init_state()
     print(f"[train] {tc.name}: variant={tc.variant} params={policy.param_count(ts.params):,} "
           f"B={tc.batch_drones} ({tc.n_worlds} worlds x {tc.drones_per_world}) T={tc.horizon} "

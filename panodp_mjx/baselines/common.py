@@ -187,18 +187,18 @@ def normalise_rows(g: jax.Array, b: jax.Array, valid: jax.Array, eps: float = 1e
     return g, b, ok
 
 
-def soft_qp(z0: jax.Array, g: jax.Array, b: jax.Array, rho, weight=None, iters: int = 12,
-            n_ls: int = 8) -> jax.Array:
-    """Solves, exactly up to the iteration budget, the slack QP of a CBF filter for one agent (batch via vmap or
-    leading axes):
+def soft_qp(z0: jax.Array, g: jax.Array, b: jax.Array, rho, weight=None, iters: int = 10,
+            ls_iters: int = 24) -> jax.Array:
+    """Solves the slack QP of a CBF filter for one agent (batch via vmap or leading axes):
 
         min_z  1/2 sum_d w_d (z_d - z0_d)^2 + 1/2 sum_k rho_k s_k^2   s.t.  g_k.z <= b_k + s_k,
 
-    which is the same as minimising the convex piecewise quadratic
+    which is the same as minimising the strongly convex piecewise quadratic
     f(z) = 1/2 |z - z0|_w^2 + 1/2 sum_k rho_k max(0, g_k.z - b_k)^2 (always feasible: the slack absorbs
     infeasibility). Method: semismooth Newton on f (Hessian diag(w) + sum_{active} rho_k g_k g_k^T, an n x n solve)
-    with a best-of-`n_ls` backtracking line search (steps 1, 1/2, ..., 0), so f never increases; on a piecewise
-    quadratic it terminates at the exact minimiser once the active set is right (typically 2-5 iterations).
+    with an exact line search: phi(t) = f(z + t dz) is convex piecewise quadratic, so t in [0, 1] is found by
+    bisection on phi'(t) (`ls_iters` halvings). f never increases, and once the active set is right the full
+    Newton step lands on the exact minimiser (typically 2-5 iterations).
 
     Args:
       z0: (..., n) nominal; g: (..., K, n) rows; b: (..., K); rho: scalar or (..., K) row weights (0 disables a
@@ -209,23 +209,30 @@ def soft_qp(z0: jax.Array, g: jax.Array, b: jax.Array, rho, weight=None, iters: 
     n = z0.shape[-1]
     rho = jnp.broadcast_to(jnp.asarray(rho, z0.dtype), b.shape)
     w = jnp.broadcast_to(jnp.asarray(1.0 if weight is None else weight, z0.dtype), z0.shape)
-    steps = jnp.concatenate([0.5 ** jnp.arange(n_ls - 1, dtype=z0.dtype), jnp.zeros((1,), z0.dtype)])
-
-    def f(z):  # z (..., S, n) -> (..., S)
-        r = jnp.einsum("...kn,...sn->...sk", g, z) - b[..., None, :]
-        return 0.5 * jnp.sum(w[..., None, :] * (z - z0[..., None, :]) ** 2, -1) + 0.5 * jnp.sum(
-            rho[..., None, :] * jnp.maximum(r, 0.0) ** 2, -1)
 
     def body(_, z):
         r = jnp.einsum("...kn,...n->...k", g, z) - b
         act = jnp.where(r > 0, rho, 0.0)
         grad = w * (z - z0) + jnp.einsum("...kn,...k->...n", g, act * r)
         hess = jnp.einsum("...kn,...k,...km->...nm", g, act, g) + w[..., None] * jnp.eye(n, dtype=z0.dtype)
-        dz = -jnp.linalg.solve(hess, grad[..., None])[..., 0]
-        dz = jnp.nan_to_num(dz)
-        cand = z[..., None, :] + steps[:, None] * dz[..., None, :]
-        best = jnp.argmin(f(cand), axis=-1)
-        return jnp.take_along_axis(cand, best[..., None, None], axis=-2)[..., 0, :]
+        dz = jnp.nan_to_num(-jnp.linalg.solve(hess, grad[..., None])[..., 0])
+        gd = jnp.einsum("...kn,...n->...k", g, dz)  # d r / d t
+        wdz = w * dz
+
+        def dphi(t):  # phi'(t), (...,)
+            return (jnp.sum(wdz * (z - z0), -1) + t * jnp.sum(wdz * dz, -1)
+                    + jnp.sum(rho * jnp.maximum(r + t[..., None] * gd, 0.0) * gd, -1))
+
+        def bisect(_, lh):
+            lo, hi = lh
+            mid = 0.5 * (lo + hi)
+            pos = dphi(mid) > 0
+            return jnp.where(pos, lo, mid), jnp.where(pos, mid, hi)
+
+        one = jnp.ones(z.shape[:-1], z0.dtype)
+        lo, hi = jax.lax.fori_loop(0, ls_iters, bisect, (0.0 * one, one))
+        t = jnp.where(dphi(one) <= 0, one, 0.5 * (lo + hi))
+        return z + t[..., None] * dz
 
     return jax.lax.fori_loop(0, iters, body, z0)
 

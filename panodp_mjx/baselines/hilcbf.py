@@ -33,17 +33,30 @@ from panodp_mjx.controllers.base import Observation
 class HILCBF:
     """HIL-CBF parameters (values and reasons in docs/BASELINES.md).
 
-    alpha1, alpha2: HOCBF rates on the collective barrier (1/s).
-    p_exp: exponent p of the smooth minimum (1/m^2, since h is in m^2).
-    k_consensus, eps_sign: slack consensus gain (authors' k0 = 1) and width of the saturated sign.
-    margin: added to r_i + r_j in h_e (m). k_v: nominal gain. k_obstacles, r_sense: sphere slots, r_s.
+    barrier: "braking" (default) = collective barrier over the braking-aware pairwise barriers
+      h_e = sqrt(2 a_b (|dp| - D)) + dp.dv / |dp| (relative degree 1 in the accelerations), condition
+      Bdot + alpha B >= 0; "hocbf" = collective barrier over h_e = |dp|^2 - D^2 lifted with
+      Bddot + (alpha1 + alpha2) Bdot + alpha1 alpha2 B >= 0 (kept for reference: it brakes too late at >= 3 m/s,
+      see docs/BASELINES.md).
+    alpha: class-K rate of the "braking" condition (1/s). a_brake: braking deceleration budget of one drone in
+      h_e (m/s^2); a pair of drones shares 2 a_brake, a drone and a sphere a_brake.
+    p_exp: exponent p of the smooth minimum (s/m for "braking", 1/m^2 for "hocbf").
+    alpha1, alpha2: rates of the "hocbf" variant (1/s).
+    k_consensus, eps_sign: slack consensus gain (authors' k0 = 1), in units of the per-edge budget alpha / |E| per
+      second, and width of the saturated sign. a_tol: an agent with |a_i| < a_tol takes no part (no constraint,
+      y_i = 0), like the authors' a_i = 0 test; without it the tiny far-field a_i blow c_i up.
+    margin: added to r_i + r_j in D (m). k_v: nominal gain. k_obstacles, r_sense: sphere slots, r_s.
     """
 
+    barrier: str = "braking"
+    alpha: float = 2.0
+    a_brake: float = 3.0
+    p_exp: float = 2.0
     alpha1: float = 1.0
     alpha2: float = 1.0
-    p_exp: float = 4.0
     k_consensus: float = 1.0
     eps_sign: float = 0.2
+    a_tol: float = 1.0e-3
     margin: float = 0.1
     k_v: float = 2.0
     k_obstacles: int = C.K_OBSTACLES
@@ -55,50 +68,70 @@ class HILCBF:
     needs_panorama: bool = False
     privileged: bool = True
 
+    def __post_init__(self):
+        if self.barrier not in ("braking", "hocbf"):
+            raise ValueError(f"HILCBF.barrier: {self.barrier!r} is not 'braking' or 'hocbf'")
+
     def init(self, n_drones: int, rng: jax.Array):
         return jnp.zeros((n_drones,), jnp.float32)  # consensus slack y_i
 
+    def _edge_terms(self, dp, dv, dist_safe, a_b):
+        """Per edge: E_e, gradient coefficient g_e (d(-condition)/d a_i = g_e), drift_e (all but the constant)."""
+        p = self.p_exp
+        if self.barrier == "braking":
+            d = jnp.sqrt(jnp.sum(dp * dp, -1) + 1e-12)
+            nhat = dp / d[..., None]
+            ddot = jnp.sum(nhat * dv, -1)
+            root = jnp.sqrt(2.0 * a_b * jnp.maximum(d - dist_safe, 1e-4))
+            h = root + ddot
+            e = jnp.exp(-jnp.maximum(p * h, -30.0))
+            hdot0 = a_b * ddot / root + (jnp.sum(dv * dv, -1) - ddot**2) / d  # hdot without the acceleration part
+            return e, -p * e[..., None] * nhat, -p * e * hdot0, self.alpha
+        k1, k0 = self.alpha1 + self.alpha2, self.alpha1 * self.alpha2
+        h = jnp.sum(dp * dp, -1) - dist_safe**2
+        hd = 2.0 * jnp.sum(dp * dv, -1)
+        e = jnp.exp(-jnp.maximum(p * h, -30.0))
+        drift = -p * e * (2.0 * jnp.sum(dv * dv, -1) - p * hd**2 + k1 * hd)
+        return e, -2.0 * p * e[..., None] * dp, drift, k0
+
     def shares(self, obs: Observation):
-        """(A (N, 3), b (N,), adjacency (N, N) of the consensus graph, B) of the collective condition."""
+        """Agent shares (A (N, 3), b (N,)), consensus adjacency (N, N), collective barrier B, budget unit k0/|E|."""
         pos, vel, act = obs.pos_w, obs.vel_w, obs.active
         n = pos.shape[0]
-        p, k1, k0 = self.p_exp, self.alpha1 + self.alpha2, self.alpha1 * self.alpha2
         dp, d2 = C.pairwise(pos)
         dv = vel[:, None] - vel[None]
         near = (d2 <= self.r_sense**2) & ~jnp.eye(n, dtype=bool)
         edge = near & (act[:, None] | act[None, :])  # a pair of frozen drones cannot change anything
-        rr = obs.radius[:, None] + obs.radius[None] + self.margin
-        h = d2 - rr**2
-        hd = 2.0 * jnp.sum(dp * dv, -1)
-        e = jnp.where(edge, jnp.exp(-p * h), 0.0)
+        both = act[:, None] & act[None, :]
         # share of agent i in edge (i, j): 1/2 if both act, 1 if j is frozen, 0 if i is frozen
-        w = jnp.where(act[:, None], jnp.where(act[None, :], 0.5, 1.0), 0.0) * edge
+        w = jnp.where(act[:, None], jnp.where(both, 0.5, 1.0), 0.0) * edge
+        a_b = jnp.where(both, 2.0 * self.a_brake, self.a_brake)
+        dp_safe = jnp.where(near[..., None], dp, C.FAR)  # keep the diagonal / far pairs finite
+        e, g, drift, k0 = self._edge_terms(dp_safe, dv, obs.radius[:, None] + obs.radius[None] + self.margin, a_b)
+        e = jnp.where(edge, e, 0.0)
         ob = C.obstacles(obs, self.k_obstacles, self.r_sense)
-        ho = jnp.sum(ob.dp**2, -1) - (obs.radius[:, None] + ob.radius + self.margin) ** 2
-        hdo = 2.0 * jnp.sum(ob.dp * ob.dv, -1)
-        eo = jnp.where(ob.valid, jnp.exp(-p * ho), 0.0)
+        eo, go, drifto, _ = self._edge_terms(ob.dp, ob.dv, obs.radius[:, None] + ob.radius + self.margin,
+                                             self.a_brake)
+        eo = jnp.where(ob.valid, eo, 0.0)
         n_edges = jnp.sum(edge) / 2 + jnp.sum(ob.valid)
         inv_e = 1.0 / jnp.maximum(n_edges, 1.0)
-
-        def drift(ee, hh_dot, dvv):
-            return -p * ee * (2.0 * jnp.sum(dvv * dvv, -1) - p * hh_dot**2 + k1 * hh_dot)
-
-        a_vec = -2.0 * p * (jnp.sum((e * edge)[..., None] * dp, 1) + jnp.sum(eo[..., None] * ob.dp, 1))
-        b = jnp.sum(w * (drift(e, hd, dv) - k0 * (inv_e - e)), 1) + jnp.sum(
-            jnp.where(ob.valid, drift(eo, hdo, ob.dv) - k0 * (inv_e - eo), 0.0), 1)
+        a_vec = jnp.sum(jnp.where(edge[..., None], g, 0.0), 1) + jnp.sum(jnp.where(ob.valid[..., None], go, 0.0), 1)
+        b = jnp.sum(jnp.where(edge, w * (drift - k0 * (inv_e - e)), 0.0), 1) + jnp.sum(
+            jnp.where(ob.valid, drifto - k0 * (inv_e - eo), 0.0), 1)
         a_vec = jnp.where(act[:, None], a_vec, 0.0)
-        adj = near & act[:, None] & act[None, :]
-        big_b = 1.0 - jnp.sum(jnp.triu(e * edge, 1)) - jnp.sum(eo)
-        return a_vec, b, adj, big_b
+        adj = near & both
+        big_b = 1.0 - jnp.sum(jnp.triu(e, 1)) - jnp.sum(eo)
+        return a_vec, b, adj, big_b, k0 * inv_e
 
     def act(self, y, obs: Observation, rng: jax.Array):
         a_nom = C.clip_norm(C.nominal_accel(obs, self.k_v), self.a_max)
-        a_vec, b, adj, _ = self.shares(obs)
-        lap = jnp.diag(jnp.sum(adj, 1).astype(y.dtype)) - adj.astype(y.dtype)
+        a_vec, b, adj, _, unit = self.shares(obs)
         aa = jnp.sum(a_vec * a_vec, -1)
-        has = aa > 1e-12
-        c = jnp.where(has, (lap @ y + jnp.sum(a_vec * a_nom, -1) + b) / jnp.where(has, aa, 1.0), 0.0)
+        engaged = (aa > self.a_tol**2) & obs.active  # the authors skip agents with a_i = 0
+        adj = adj & engaged[:, None] & engaged[None, :]
+        lap = jnp.diag(jnp.sum(adj, 1).astype(y.dtype)) - adj.astype(y.dtype)
+        y = jnp.where(engaged, y, 0.0)
+        c = jnp.where(engaged, (lap @ y + jnp.sum(a_vec * a_nom, -1) + b) / jnp.where(engaged, aa, 1.0), 0.0)
         a = a_nom - jnp.maximum(c, 0.0)[:, None] * a_vec
-        y_new = y - self.k_consensus * self.ctrl_dt * jnp.clip(lap @ c / self.eps_sign, -1.0, 1.0)
-        y_new = jnp.where(has & obs.active, y_new, 0.0)
-        return y_new, C.command(a, obs, self.a_max, self.drag)
+        y_new = y - self.k_consensus * unit * self.ctrl_dt * jnp.clip(lap @ c / self.eps_sign, -1.0, 1.0)
+        return jnp.where(engaged, y_new, 0.0), C.command(a, obs, self.a_max, self.drag)

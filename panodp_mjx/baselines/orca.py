@@ -31,6 +31,12 @@ def _dot(a, b):
     return jnp.sum(a * b, -1)
 
 
+def _maybe(pred, fn, x):
+    """fn(x) if pred else x, as a while loop that runs at most once. Unlike lax.cond, this still skips the work
+    under vmap when the predicate is False for every batch element (a batched cond becomes a select)."""
+    return jax.lax.while_loop(lambda c: c[0], lambda c: (jnp.zeros_like(c[0]), fn(c[1])), (pred, x))[1]
+
+
 def _lp1(n, q, valid, plane_no, line_pt, line_dir, radius, opt, dir_opt: bool):
     """linearProgram1: optimum on the line (point, dir) inside the ball and planes [0, plane_no). (ok, result)."""
     k = n.shape[0]
@@ -99,7 +105,7 @@ def _lp3(n, q, valid, count, radius, opt, dir_opt: bool):
     def body(i, st):
         res, fail_i, failed = st
         cond = ~failed & valid[i] & (_dot(n[i], q[i] - res) > 0)
-        ok2, res2 = _lp2(n, q, valid, i, radius, opt, dir_opt)
+        ok2, res2 = _maybe(cond, lambda _: _lp2(n, q, valid, i, radius, opt, dir_opt), (jnp.asarray(True), res))
         res = jnp.where(cond & ok2, res2, res)
         newly = cond & ~ok2
         return res, jnp.where(newly, i, fail_i), failed | newly
@@ -126,7 +132,8 @@ def _lp4(n, q, valid, begin, radius, res):
         dn = n - ni
         pn = dn / jnp.sqrt(jnp.maximum(_dot(dn, dn), _TINY))[:, None]
         pvalid = valid & (jnp.arange(k) < i) & ~(par & same)
-        res3, _, failed = _lp3(pn, pt, pvalid, i, radius, ni, True)
+        res3, _, failed = _maybe(cond, lambda _: _lp3(pn, pt, pvalid, i, radius, ni, True),
+                                 (res, jnp.asarray(k), jnp.asarray(False)))
         new = jnp.where(failed, res, res3)
         res = jnp.where(cond, new, res)
         dist = jnp.where(cond, _dot(ni, qi - res), dist)
@@ -136,11 +143,21 @@ def _lp4(n, q, valid, begin, radius, res):
     return res
 
 
-def solve_velocity(n, q, valid, radius, v_pref):
-    """New velocity for one agent: planes n, q (K, 3), valid (K,), speed limit `radius`, preferred velocity."""
-    k = n.shape[0]
-    res, fail_i, failed = _lp3(n, q, valid, k, radius, v_pref, False)
-    return jnp.where(failed, _lp4(n, q, valid, fail_i, radius, res), res)
+def solve_velocities(n, q, valid, radius, v_pref):
+    """New velocities of all agents: planes n, q (N, K, 3), valid (N, K), speed limits (N,), v_pref (N, 3).
+
+    linearProgram3 runs for every agent; linearProgram4 only if some agent's program was infeasible. Inner
+    programs run only when some agent in the batch needs them (`_maybe`), also under a vmap over worlds.
+    """
+    k = n.shape[1]
+    res, fail_i, failed = jax.vmap(lambda n_, q_, v_, r_, o_: _lp3(n_, q_, v_, k, r_, o_, False))(
+        n, q, valid, radius, v_pref)
+
+    def fallback(res):
+        res4 = jax.vmap(_lp4)(n, q, valid, fail_i, radius, res)
+        return jnp.where(failed[:, None], res4, res)
+
+    return _maybe(jnp.any(failed), fallback, res)
 
 
 def orca_planes(rel_pos, rel_vel, comb_r, tau, dt, v_i, resp):
@@ -165,8 +182,14 @@ def orca_planes(rel_pos, rel_vel, comb_r, tau, dt, v_i, resp):
     t = (b + jnp.sqrt(jnp.maximum(b * b - a * c, 0.0))) / jnp.maximum(a, _TINY)
     w2 = rel_vel - t[..., None] * rel_pos
     w2l = jnp.sqrt(jnp.maximum(_dot(w2, w2), _TINY))
-    n_leg = w2 / w2l[..., None]
-    u_leg = (comb_r * t - w2l)[..., None] * n_leg
+    # rel_vel exactly on the cone axis (exactly head-on) makes w2 = 0 and RVO2-3D divides by zero; take the
+    # horizontal perpendicular of rel_pos instead (the neighbour's is the opposite one: both swerve to their right)
+    perp = jnp.cross(rel_pos, jnp.array([0.0, 0.0, 1.0], rel_pos.dtype))
+    perp = jnp.where(_dot(perp, perp)[..., None] > _TINY, perp, jnp.cross(rel_pos, jnp.array([1.0, 0.0, 0.0])))
+    perp = perp / jnp.sqrt(jnp.maximum(_dot(perp, perp), _TINY))[..., None]
+    degenerate = w2l <= 1e-4 * jnp.sqrt(jnp.maximum(_dot(rel_vel, rel_vel), 1e-6))
+    n_leg = jnp.where(degenerate[..., None], perp, w2 / w2l[..., None])
+    u_leg = (comb_r * t - jnp.where(degenerate, 0.0, w2l))[..., None] * n_leg
     # collision: resolve within one step
     w3 = rel_vel - rel_pos / dt
     w3l = jnp.sqrt(jnp.maximum(_dot(w3, w3), _TINY))
@@ -221,6 +244,6 @@ class ORCA:
 
     def act(self, carry, obs: Observation, rng: jax.Array):
         n, q, valid = self.planes(obs)
-        v_new = jax.vmap(solve_velocity)(n, q, valid, obs.v_max, goal_velocity_w(obs))
+        v_new = solve_velocities(n, q, valid, obs.v_max, goal_velocity_w(obs))
         a = C.clip_norm(self.k_track * (v_new - obs.vel_w), self.a_max)
         return carry, C.command(a, obs, self.a_max, self.drag)

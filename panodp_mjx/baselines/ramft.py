@@ -49,9 +49,9 @@ class RAMFT:
     """
 
     k_topo: int = 7
-    d_lattice: float = 1.2
+    d_lattice: float = 1.0
     r_ratio: float = 1.2
-    d_obstacle: float = 1.0
+    d_obstacle: float = 0.8
     eps: float = 0.1
     a: float = 5.0
     b: float = 5.0
@@ -60,6 +60,7 @@ class RAMFT:
     c1_alpha: float = 5.0
     c1_beta: float = 10.0
     c_gamma: float = 2.0
+    t_headway: float = 0.3
     k_obstacles: int = C.K_OBSTACLES
     r_sense: float = C.R_SENSE
     a_max: float = C.A_MAX
@@ -73,8 +74,7 @@ class RAMFT:
 
     def act(self, carry, obs: Observation, rng: jax.Array):
         eps = self.eps
-        sn = lambda d: (math.sqrt(1.0 + eps * d * d) - 1.0) / eps  # sigma-norm of a scalar distance
-        r_a, d_a, d_b = sn(self.r_ratio * self.d_lattice), sn(self.d_lattice), sn(self.d_obstacle)
+        sn = lambda d: (jnp.sqrt(1.0 + eps * d * d) - 1.0) / eps  # sigma-norm of a scalar distance
         c_ab = abs(self.a - self.b) / math.sqrt(4.0 * self.a * self.b)
         phi = lambda z: 0.5 * ((self.a + self.b) * _sigma1(z + c_ab) + (self.a - self.b))
         c2_alpha, c2_beta = 2.0 * math.sqrt(self.c1_alpha), 2.0 * math.sqrt(self.c1_beta)
@@ -85,6 +85,10 @@ class RAMFT:
         z = C.sigma_norm(rel, eps)
         n_ij = rel / jnp.sqrt(1.0 + eps * jnp.sum(rel * rel, -1, keepdims=True))
         w = nb.valid.astype(rel.dtype)
+        # speed-adaptive separation: d_ij = d + t_headway * closing speed (r_ij = r_ratio d_ij)
+        closing = jnp.maximum(-jnp.sum(nb.dp * nb.dv, -1) / jnp.maximum(nb.dist, 1e-6), 0.0)
+        d_ij = self.d_lattice + self.t_headway * closing
+        d_a, r_a = sn(d_ij), sn(self.r_ratio * d_ij)
         f_lat = jnp.sum((w * _bump(z / r_a, self.h_alpha) * phi(z - d_a))[..., None] * n_ij, 1)
         f_align = jnp.sum((w * _bump(z / r_a, self.h_alpha))[..., None] * (-nb.dv), 1)
 
@@ -99,6 +103,8 @@ class RAMFT:
         vh = v_o + mu[..., None] * (v_rel - jnp.sum(v_rel * e, -1, keepdims=True) * e)
         rel_b = -(1.0 - mu)[..., None] * ob.dp  # ph - p_i
         zb = C.sigma_norm(rel_b, eps)
+        closing_b = jnp.maximum(-jnp.sum(ob.dp * ob.dv, -1) / jnp.maximum(ob.dist, 1e-6), 0.0)
+        d_b = sn(self.d_obstacle + self.t_headway * closing_b)
         nh = rel_b / jnp.sqrt(1.0 + eps * jnp.sum(rel_b * rel_b, -1, keepdims=True))
         wb = ob.valid.astype(rel.dtype)
         bump_b = _bump(zb / d_b, self.h_beta)

@@ -1,0 +1,497 @@
+"""Single-camera failure study and head-on veer direction (paper Sec. IV "Robustness to Single-Camera Failure").
+
+    panodp bench occlusion [--quick] [--out DIR] [--methods panodp]
+    python -m eval.stress occlusion [--quick] [--seeds S] [--drones N] [--horizon T] [--world-batch B] ...
+
+Scene (our choice; the paper only says "10 seeds x 1024 drones, T = 165", "obstacles uniformly sampled across the
+arena" and "eight start-goal pairs mirror-symmetric about the longitudinal axis"): the **training-world
+distribution with full groups** — `scene.sample_train_worlds` on an 8-slot template with train_group_size = (8, 8),
+i.e. 1024 drones = 128 worlds of 8 drones, swap pattern U{0..7}, side distance D ~ U(10, 20) m, 48 sphere slots at
+rho ~ U(0.5, 2.5) uniform in the D x D square, scene rotation psi ~ U(-0.75, 0.75) rad, one group speed
+v ~ U(0.75, 3.25) m/s per world. Every pattern is mirror-symmetric about the world's longitudinal axis (shuffle: in
+distribution), obstacles are uniform and psi is symmetric, so the *distribution* of scenes is left-right symmetric:
+a left/right difference in the results cannot come from the scenes. Seed s draws the layouts from
+PRNGKey(s) and the episode noise from PRNGKey(10000 + s), identical for every condition.
+
+Modes:
+* multi: the 8 drones of a world fly together (inter-drone encounters);
+* single: every drone of the same layouts flies alone in its world (same start, goal, obstacles, speed; no other
+  drone), so only obstacle avoidance is left.
+
+Conditions: no camera failed, then each camera k of SensorConfig.cam_yaws_deg failed in turn (0, 90, 180, 270 deg =
+front, left, back, right): its depth image is replaced by 100 m before stitching (env.Env failed_cams). SR is
+collision-free drones / drones over T steps (eval env: margin 0, colliding drones freeze), mean ± 1 std over seeds.
+
+Veer measure (multi mode; `head_on_encounters`): for every pair of drones in a world, the encounter starts at the
+first step both are flying, faster than `min_speed` (horizontal) and closer than `detect_m` = 8 m (horizontal).
+It is *head-on* if there their headings are within `head_on_deg` of opposite, they are closing, and the straight-line prediction
+would bring them within `max_pred_miss_m` laterally. Reference direction u = (v̂_i - v̂_j)/|v̂_i - v̂_j| (i's travel
+direction). The pair is *abreast* at the first later step where the along-track offset u·(p_j - p_i) reaches 0 while
+both are still flying; the signed lateral offset there, s = (u × (p_j - p_i))_z, is > 0 when j is on i's left,
+i.e. both kept right ("right-hand traffic"), < 0 for a left-hand pass. Pairs separated more vertically than
+laterally at that moment count as "vertical"; pairs never abreast (collision, stall, episode end) as "unresolved".
+We report right / left fractions of the lateral passes with a Wilson 95 % interval and an exact two-sided binomial
+p-value against 50 %, and the mean veer s - s_pred (s_pred: the straight-line signed miss at the encounter start).
+
+Output in DIR (default eval/results/occlusion[_quick]): runs/<method>__<mode>__<condition>.json (per-seed SR,
+arrival, veer counts; skipped when present, so the study resumes), occlusion.json (summary), occlusion.md, and
+occlusion.png (SR ± 1 std per condition, multi vs single; one panel per method).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import math
+import os
+import sys
+import time
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig
+
+DATE = "2026-12-14"
+DEFAULT_METHODS = ("panodp",)
+YAW_NAMES = {0: "front", 90: "left", 180: "back", 270: "right"}
+MODES = ("multi", "single")
+
+
+@dataclasses.dataclass(frozen=True)
+class OcclusionConfig:
+    """Size of the study. n_drones per seed = worlds x drones_per_world; horizon T control steps (15 Hz)."""
+
+    n_drones: int = 1024
+    drones_per_world: int = 8
+    horizon: int = 165
+    seeds: int = 10
+    first_seed: int = 0
+    max_obstacles: int = 48
+    world_batch: int = 128  # worlds per jitted call (bounded memory); multi mode: 128 x 8 drones
+    scene: SceneConfig = SceneConfig(layout="train", train_group_size=(8, 8))
+    dyn: DynamicsConfig = DynamicsConfig()
+    ev: EvalConfig = EvalConfig()
+
+    @property
+    def n_worlds(self) -> int:
+        return max(1, self.n_drones // self.drones_per_world)
+
+
+QUICK = OcclusionConfig(n_drones=16, horizon=45, seeds=2, world_batch=2)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Veer direction in head-on encounters (pure NumPy).
+
+
+@dataclasses.dataclass(frozen=True)
+class VeerConfig:
+    detect_m: float = 8.0
+    head_on_deg: float = 45.0
+    min_speed: float = 0.3
+    max_pred_miss_m: float = 1.5
+
+
+def head_on_encounters(pos: np.ndarray, vel: np.ndarray, valid: np.ndarray, cfg: VeerConfig = VeerConfig()) -> dict:
+    """Head-on encounters of one world's drones and the side they pass on (see the module docstring).
+
+    Args:
+      pos, vel: (T, N, 3) world-frame positions (m) and velocities (m/s) per control step.
+      valid: (T, N) bool, drone is flying (active, not frozen, not arrived) at that step.
+      cfg: detection thresholds.
+
+    Returns:
+      dict of arrays over the head-on encounters found: i, j (drone indices), t0 (start step), t_pass (abreast
+      step, -1 if unresolved), s_pred (m, straight-line signed miss at t0), s (m, signed lateral offset when
+      abreast; NaN if unresolved), dz (m, vertical offset when abreast), side ('right' | 'left' | 'vertical' |
+      'unresolved').
+    """
+    pos, vel, valid = np.asarray(pos, float), np.asarray(vel, float), np.asarray(valid, bool)
+    T, N = valid.shape
+    speed = np.linalg.norm(vel[..., :2], axis=-1)
+    cos_lim = -math.cos(math.radians(cfg.head_on_deg))
+    out = {k: [] for k in ("i", "j", "t0", "t_pass", "s_pred", "s", "dz", "side")}
+    for i in range(N):
+        for j in range(i + 1, N):
+            both = valid[:, i] & valid[:, j]
+            if not both.any():
+                continue
+            r = pos[:, j] - pos[:, i]
+            dist = np.linalg.norm(r[:, :2], axis=-1)
+            moving = (speed[:, i] >= cfg.min_speed) & (speed[:, j] >= cfg.min_speed)
+            near = np.nonzero(both & moving & (dist <= cfg.detect_m))[0]
+            if near.size == 0:
+                continue
+            t0 = int(near[0])
+            vi, vj = vel[t0, i, :2], vel[t0, j, :2]
+            si, sj = speed[t0, i], speed[t0, j]
+            ui, uj = vi / si, vj / sj
+            if float(ui @ uj) > cos_lim:
+                continue
+            r0 = r[t0, :2]
+            w = vj - vi
+            if float(r0 @ w) >= 0:  # not closing
+                continue
+            u = (ui - uj) / np.linalg.norm(ui - uj)
+            lat = lambda x: u[0] * x[..., 1] - u[1] * x[..., 0]  # (u x x)_z: > 0 = x on the left of u
+            tc = -float(r0 @ w) / max(float(w @ w), 1e-9)
+            s_pred = float(lat(r0 + w * tc))
+            if abs(s_pred) > cfg.max_pred_miss_m:
+                continue
+            along = r[:, :2] @ u
+            t_pass, s, dz, side = -1, float("nan"), float("nan"), "unresolved"
+            if along[t0] > 0:
+                for t in range(t0, T):
+                    if not both[t]:
+                        break
+                    if along[t] <= 0:
+                        t_pass = t
+                        break
+            if t_pass >= 0:
+                # interpolate to along = 0 between t_pass - 1 and t_pass when possible
+                a1, a0 = along[t_pass], along[max(t_pass - 1, t0)]
+                f = a0 / (a0 - a1) if a0 > 0 and a0 != a1 else 1.0
+                rp = r[max(t_pass - 1, t0)] + f * (r[t_pass] - r[max(t_pass - 1, t0)])
+                s, dz = float(lat(rp[:2])), float(rp[2])
+                side = "vertical" if abs(dz) > abs(s) else ("right" if s > 0 else "left")
+            for k, v in (("i", i), ("j", j), ("t0", t0), ("t_pass", t_pass), ("s_pred", s_pred), ("s", s),
+                         ("dz", dz), ("side", side)):
+                out[k].append(v)
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    if n == 0:
+        return float("nan"), float("nan")
+    p = k / n
+    den = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / den
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return c - h, c + h
+
+
+def binomial_two_sided_p(k: int, n: int) -> float:
+    """Exact two-sided binomial test p-value of k successes in n trials against p = 1/2."""
+    if n == 0:
+        return float("nan")
+    pk = [math.comb(n, x) / 2.0 ** n for x in range(n + 1)]
+    return float(min(1.0, sum(p for p in pk if p <= pk[k] * (1 + 1e-9))))
+
+
+def veer_summary(encounters: Sequence[dict]) -> dict:
+    """Counts and right-hand statistics over a list of `head_on_encounters` results."""
+    side = np.concatenate([np.asarray(e["side"], dtype=object) for e in encounters]) if encounters else np.zeros(0)
+    s = np.concatenate([np.asarray(e["s"], float) for e in encounters]) if encounters else np.zeros(0)
+    s_pred = np.concatenate([np.asarray(e["s_pred"], float) for e in encounters]) if encounters else np.zeros(0)
+    n = {k: int(np.sum(side == k)) for k in ("right", "left", "vertical", "unresolved")}
+    lateral = n["right"] + n["left"]
+    lo, hi = wilson_interval(n["right"], lateral)
+    lat = np.isin(side, ["right", "left"])
+    veer = s[lat] - s_pred[lat]
+    return {"n_head_on": int(side.size), **{f"n_{k}": v for k, v in n.items()},
+            "right_fraction": n["right"] / lateral if lateral else float("nan"),
+            "right_ci95": [lo, hi], "p_value_vs_half": binomial_two_sided_p(n["right"], lateral),
+            "mean_lateral_m": float(np.mean(s[lat])) if lateral else float("nan"),
+            "mean_veer_m": float(np.mean(veer)) if lateral else float("nan"),
+            "veer_right_fraction": float(np.mean(veer > 0)) if lateral else float("nan")}
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Batched episodes on training-like worlds.
+
+
+def camera_conditions(sensor) -> list[tuple[str, tuple[int, ...]]]:
+    """[('none', ()), ('front', (0,)), ...] from the sensor's camera yaws; [('none', ())] without cameras."""
+    conds = [("none", ())]
+    if sensor is None:
+        return conds
+    for k, yaw in enumerate(sensor.cam_yaws_deg):
+        conds.append((YAW_NAMES.get(int(round(yaw)) % 360, f"cam{k}_{yaw:g}deg"), (k,)))
+    return conds
+
+
+def sample_layouts(seed: int, cfg: OcclusionConfig, template_info):
+    import jax
+    from panodp_mjx import scene
+    return scene.sample_train_worlds(jax.random.PRNGKey(seed), template_info, cfg.n_worlds, cfg.scene,
+                                     cfg.dyn.max_speed_mps)
+
+
+def single_drone_layouts(tw):
+    """Every active drone of W multi-drone layouts as its own 1-slot world (same obstacles and group speed)."""
+    import jax.numpy as jnp
+    from panodp_mjx.scene import TrainWorlds
+    W, n = tw.active.shape
+    keep = np.nonzero(np.asarray(tw.active).reshape(-1))[0]
+    per_world = lambda x: jnp.repeat(x, n, axis=0)[keep]
+    return TrainWorlds(body_pos=tw.body_pos.reshape(W * n, 1, 3)[keep], goal_w=tw.goal_w.reshape(W * n, 1, 3)[keep],
+                       obstacle_pos=per_world(tw.obstacle_pos), obstacle_radius=per_world(tw.obstacle_radius),
+                       obstacle_active=per_world(tw.obstacle_active), active=tw.active.reshape(W * n, 1)[keep],
+                       yaw=per_world(tw.yaw), pattern=per_world(tw.pattern), max_speed=per_world(tw.max_speed),
+                       side_distance=per_world(tw.side_distance))
+
+
+def make_batch_runner(controller, template, cfg: OcclusionConfig, failed_cams: tuple, record: bool):
+    """A jitted f(base_mx, tws (B worlds), keys (B,)) -> per-world results (violated, arrived, active[, traj])."""
+    import jax
+    from panodp_mjx import dynamics, env as env_lib, scene
+    from eval.episode import controller_sensor
+    pano = getattr(controller, "pano", None)
+    kw = {"pano": pano} if pano is not None else {}
+    env = env_lib.Env.create(template, dyn=cfg.dyn, sensor=controller_sensor(controller), eval_cfg=cfg.ev,
+                             failed_cams=failed_cams, **kw)
+    info, n = template.info, template.info.n_drones
+
+    def one(mx, tw, key):
+        mx_w = scene.apply_train_world(mx, info, tw)
+        k_par, k_reset, k_ctrl, k_roll = jax.random.split(key, 4)
+        params = dynamics.sample_params(k_par, cfg.dyn, n, v_max=tw.max_speed)
+        mx_e = env_lib.episode_model(env, mx_w, params)
+        state = env_lib.reset(env, mx_e, k_reset, params, goal_w=tw.goal_w, active=tw.active)
+        carry = controller.init(n, k_ctrl)
+
+        def body(c, k):
+            state, carry = c
+            state, carry, out = env_lib.step(env, mx_e, controller, state, carry, k)
+            rec = (out.pos_w, out.vel_w, state.active & ~out.frozen & ~out.arrived) if record else None
+            return (state, carry), rec
+
+        (state, _), traj = jax.lax.scan(body, (state, carry), jax.random.split(k_roll, cfg.horizon))
+        return state.acc.ever_violated, state.arrived, tw.active, traj
+
+    return jax.jit(jax.vmap(one, in_axes=(None, 0, 0)))
+
+
+def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionConfig, veer: VeerConfig = VeerConfig(),
+                  progress: Callable[[], None] | None = None) -> dict:
+    """SR / arrival per seed (and the veer summary in multi mode) of one mode x camera condition."""
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
+    from panodp_mjx import scene
+    multi_t = scene.train_template(n_drones=cfg.drones_per_world, max_obstacles=cfg.max_obstacles, dyn=cfg.dyn,
+                                   drone_radius=cfg.scene.drone_radius_m)
+    template = multi_t if mode == "multi" else scene.train_template(
+        n_drones=1, max_obstacles=cfg.max_obstacles, dyn=cfg.dyn, drone_radius=cfg.scene.drone_radius_m)
+    record = mode == "multi"
+    runner = make_batch_runner(controller, template, cfg, tuple(failed_cams), record)
+    base_mx = mjx.put_model(template.model)
+    per_seed, encounters, t0 = [], [], time.perf_counter()
+    for s in range(cfg.first_seed, cfg.first_seed + cfg.seeds):
+        tw = sample_layouts(s, cfg, multi_t.info)
+        if mode == "single":
+            tw = single_drone_layouts(tw)
+        W = tw.active.shape[0]
+        keys = jax.random.split(jax.random.PRNGKey(10000 + s), W)
+        B = min(cfg.world_batch, W)
+        viol, arr, act = [], [], []
+        for b0 in range(0, W, B):
+            idx = np.arange(b0, b0 + B) % W  # the last batch wraps around (padding), dropped below
+            take = min(B, W - b0)
+            chunk = jax.tree_util.tree_map(lambda x: x[idx], tw)
+            v, a, ac, traj = runner(base_mx, chunk, keys[idx])
+            viol.append(np.asarray(v)[:take]); arr.append(np.asarray(a)[:take]); act.append(np.asarray(ac)[:take])
+            if record:
+                pos, vel, valid = (np.asarray(x)[:take] for x in traj)
+                for w in range(take):
+                    encounters.append(head_on_encounters(pos[w], vel[w], valid[w], veer))
+            if progress:
+                progress()
+        viol, arr, act = np.concatenate(viol), np.concatenate(arr), np.concatenate(act)
+        n_act = int(act.sum())
+        per_seed.append({"seed": s, "n_drones": n_act, "sr": float(((~viol) & act).sum() / max(n_act, 1)),
+                         "arrival": float((arr & act).sum() / max(n_act, 1))})
+    sr = [r["sr"] for r in per_seed]
+    res = {"per_seed": per_seed, "sr_mean": float(np.mean(sr)), "sr_std": float(np.std(sr)),
+           "arrival_mean": float(np.mean([r["arrival"] for r in per_seed])), "wall_s": time.perf_counter() - t0}
+    if record:
+        res["veer"] = veer_summary(encounters)
+    return res
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Study driver, tables, plot.
+
+
+def _signature(cfg: OcclusionConfig, veer: VeerConfig) -> dict:
+    return {"n_drones": cfg.n_drones, "drones_per_world": cfg.drones_per_world, "horizon": cfg.horizon,
+            "seeds": cfg.seeds, "first_seed": cfg.first_seed, "max_obstacles": cfg.max_obstacles,
+            "group_size": list(cfg.scene.train_group_size), "veer": dataclasses.asdict(veer)}
+
+
+def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = OcclusionConfig(),
+              veer: VeerConfig = VeerConfig(), controllers: dict | None = None, controller_kwargs: dict | None = None,
+              progress: bool = True, log: Callable[[str], None] = print) -> dict:
+    """Runs every method x mode x camera condition not yet on disk; writes the summary, Markdown and PNG.
+
+    Args:
+      methods: controller names (`panodp` for the paper's study; any controller works, one without cameras runs
+        only the 'none' condition). Unavailable ones are skipped with the reason.
+      controllers: optional {name: Controller object} used instead of `controllers.make(name)` (tests).
+      controller_kwargs: {name: kwargs for controllers.make}.
+    """
+    from tqdm.auto import tqdm
+    from eval.episode import controller_sensor
+    from eval.stress import _read_json, _write_json, device_kind
+    from panodp_mjx.controllers import make
+    os.makedirs(os.path.join(out_dir, "runs"), exist_ok=True)
+    sig = _signature(cfg, veer)
+    ctrls, skipped = {}, {}
+    for m in methods:
+        try:
+            ctrls[m] = (controllers or {}).get(m) or make(m, **((controller_kwargs or {}).get(m, {})))
+        except Exception as e:
+            skipped[m] = f"{type(e).__name__}: {e}"
+            log(f"skipping {m}: {skipped[m]}")
+    todo = []
+    for m, c in ctrls.items():
+        for mode in MODES:
+            for cond, cams in camera_conditions(controller_sensor(c)):
+                todo.append((m, mode, cond, cams))
+    B = lambda mode: math.ceil((cfg.n_worlds * (cfg.drones_per_world if mode == "single" else 1))
+                               / min(cfg.world_batch, cfg.n_worlds * (cfg.drones_per_world if mode == "single" else 1)))
+    total = sum(cfg.seeds * B(mode) for _, mode, _, _ in todo)
+    bar = tqdm(total=total, desc="occlusion batches", unit="batch", disable=not progress)
+    results = {}
+    for m, mode, cond, cams in todo:
+        path = os.path.join(out_dir, "runs", f"{m}__{mode}__{cond}.json")
+        old = _read_json(path)
+        if old is not None and old.get("signature") == sig:
+            bar.update(cfg.seeds * B(mode))
+        else:
+            bar.set_postfix_str(f"{m} {mode} {cond}")
+            r = run_condition(ctrls[m], mode, cams, cfg, veer, progress=lambda: bar.update(1))
+            old = {"method": m, "mode": mode, "condition": cond, "failed_cams": list(cams), "signature": sig, **r,
+                   "device": device_kind(), "date": DATE,
+                   "written": datetime.datetime.now().isoformat(timespec="seconds")}
+            _write_json(old, path)
+            msg = f"{m} {mode:6s} {cond:6s}: SR {100 * r['sr_mean']:.1f} ± {100 * r['sr_std']:.1f} %"
+            if "veer" in r:
+                v = r["veer"]
+                msg += f", head-on {v['n_head_on']} (right {v['n_right']}, left {v['n_left']})"
+            bar.write(msg + f" ({r['wall_s']:.0f} s)")
+        results.setdefault(m, {}).setdefault(mode, {})[cond] = old
+    bar.close()
+    summary = {"config": sig, "skipped": skipped, "results": results, "device": device_kind(), "date": DATE}
+    _write_json(summary, os.path.join(out_dir, "occlusion.json"))
+    md = render_markdown(summary)
+    with open(os.path.join(out_dir, "occlusion.md"), "w") as f:
+        f.write(md)
+    if results:
+        plot(summary, os.path.join(out_dir, "occlusion.png"))
+    log(f"wrote {out_dir}/occlusion.json, occlusion.md" + (", occlusion.png" if results else ""))
+    return summary
+
+
+def render_markdown(summary: dict) -> str:
+    c = summary["config"]
+    lines = [f"# Single-camera failure (device {summary['device']}, date {summary['date']})", "",
+             f"{c['seeds']} seeds x {c['n_drones']} drones ({c['drones_per_world']} per world), T = {c['horizon']} "
+             "steps (15 Hz), training-like swap worlds (eval/occlusion.py). SR = collision-free drones, "
+             "mean ± 1 std over seeds; Δ = change from no failure (pp).", ""]
+    for m, why in summary.get("skipped", {}).items():
+        lines += [f"* `{m}` not run: {why}"]
+    for m, modes in summary["results"].items():
+        lines += ["", f"## {m}", "", "| mode | condition | SR (%) | Δ (pp) | arrival (%) | head-on | right | left | "
+                  "vertical | unresolved | right fraction [95% CI] | p vs 50% | mean veer (m) |",
+                  "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: |"]
+        for mode, conds in modes.items():
+            base = conds.get("none", {}).get("sr_mean")
+            for cond, r in conds.items():
+                d = f"{100 * (r['sr_mean'] - base):+.1f}" if base is not None and cond != "none" else ""
+                row = [mode, cond, f"{100 * r['sr_mean']:.1f} ± {100 * r['sr_std']:.1f}", d,
+                       f"{100 * r['arrival_mean']:.1f}"]
+                v = r.get("veer")
+                if v:
+                    ci = v["right_ci95"]
+                    fr = (f"{v['right_fraction']:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]"
+                          if v["n_right"] + v["n_left"] else "–")
+                    row += [str(v["n_head_on"]), str(v["n_right"]), str(v["n_left"]), str(v["n_vertical"]),
+                            str(v["n_unresolved"]), fr,
+                            f"{v['p_value_vs_half']:.3g}" if v["n_right"] + v["n_left"] else "–",
+                            f"{v['mean_veer_m']:+.2f}" if v["n_right"] + v["n_left"] else "–"]
+                else:
+                    row += ["–"] * 8
+                lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(summary: dict, path: str) -> str:
+    """Top: SR ± 1 std per camera condition, multi vs single drone. Bottom (if any head-on pass was seen): fraction
+    of lateral head-on passes that were right-hand, with the Wilson 95 % interval. One column per method."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    res = summary["results"]
+    has_veer = any(r.get("veer", {}).get("n_right", 0) + r.get("veer", {}).get("n_left", 0)
+                   for modes in res.values() for conds in modes.values() for r in conds.values())
+    rows = 2 if has_veer else 1
+    fig, axes = plt.subplots(rows, len(res), figsize=(5.5 * len(res), 3.6 * rows), squeeze=False)
+    for col, (m, modes) in enumerate(res.items()):
+        ax = axes[0, col]
+        conds = list(next(iter(modes.values())).keys())
+        x = np.arange(len(conds))
+        width = 0.38
+        for k, mode in enumerate(MODES):
+            if mode not in modes:
+                continue
+            mean = [100 * modes[mode][c]["sr_mean"] if c in modes[mode] else np.nan for c in conds]
+            std = [100 * modes[mode][c]["sr_std"] if c in modes[mode] else 0 for c in conds]
+            ax.bar(x + (k - 0.5) * width, mean, width, yerr=std, capsize=3, label=f"{mode}-drone")
+        labels = [f"{c} failed" if c != "none" else "none failed" for c in conds]
+        ax.set_xticks(x, labels, rotation=20)
+        ax.set_ylabel("SR (%)")
+        ax.set_ylim(0, 105)
+        ax.set_title(f"{m}: single-camera failure ({summary['config']['seeds']} seeds)")
+        ax.legend(loc="lower left", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+        if rows == 2:
+            ax = axes[1, col]
+            multi = modes.get("multi", {})
+            fr, lo, hi, ns = [], [], [], []
+            for c in conds:
+                v = multi.get(c, {}).get("veer") or {}
+                n = v.get("n_right", 0) + v.get("n_left", 0)
+                ns.append(n)
+                f = v.get("right_fraction", np.nan) if n else np.nan
+                ci = v.get("right_ci95", [np.nan, np.nan]) if n else [np.nan, np.nan]
+                fr.append(f); lo.append(f - ci[0] if n else 0); hi.append(ci[1] - f if n else 0)
+            ax.bar(x, fr, 0.5, yerr=[lo, hi], capsize=3, color="tab:green")
+            for xi, n, f in zip(x, ns, fr):
+                ax.text(xi, (0 if np.isnan(f) else f) + 0.02, f"n={n}", ha="center", fontsize=8)
+            ax.axhline(0.5, color="k", lw=0.8, ls="--")
+            ax.set_xticks(x, labels, rotation=20)
+            ax.set_ylim(0, 1.05)
+            ax.set_ylabel("right-hand passes / lateral passes")
+            ax.set_title(f"{m}: head-on pass side (multi-drone, 95% CI)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def main(a) -> int:
+    """`panodp bench occlusion` (a: which, quick, out, methods; optional seeds, drones, horizon, world_batch)."""
+    from eval.stress import out_dir_for, parse_methods
+    try:
+        methods = parse_methods(getattr(a, "methods", None), DEFAULT_METHODS)
+    except ValueError as e:
+        print(f"panodp bench occlusion: error: {e}", file=sys.stderr)
+        return 2
+    cfg = QUICK if getattr(a, "quick", False) else OcclusionConfig()
+    over = {k: getattr(a, k, None) for k in ("seeds", "horizon", "world_batch")}
+    over["n_drones"] = getattr(a, "drones", None)
+    over["first_seed"] = getattr(a, "seed", None)
+    cfg = dataclasses.replace(cfg, **{k: v for k, v in over.items() if v is not None})
+    out = out_dir_for(a, "occlusion")
+    kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in ("panodp", "dpd")
+              if getattr(a, f"{m}_checkpoint", None)}
+    print(f"occlusion study: methods {', '.join(methods)}, {cfg.seeds} seeds x {cfg.n_worlds * cfg.drones_per_world} "
+          f"drones, T = {cfg.horizon}, out {out}")
+    summary = run_study(methods, out, cfg, controller_kwargs=kwargs, progress=not getattr(a, "quiet", False))
+    if not summary["results"]:
+        print("occlusion study: nothing ran (no available method; see the messages above). A trained policy is "
+              "expected under assets/policies/<variant>/ or via --panodp-checkpoint.")
+    return 0

@@ -1,0 +1,397 @@
+"""Circle-swap stress-test benchmark (paper Sec. IV "Stress-Test Evaluation", Tab. stress-test).
+
+    panodp bench stress [--quick] [--out DIR] [--methods a,b,...]
+    python -m eval.stress stress [--quick] [--out DIR] [--methods ...] [--maps M] [--episode-s S] [--shard K/N]
+
+Three sweeps (docs/BENCHMARK.md "Sweeps"), each configuration on `maps` independently generated maps with scene seeds
+seed, seed + 1, ... (default 0, 1, 2). The map of a configuration depends only on (seed, N, rho_obs), so every method
+is tested on identical maps; the episode seed (per-drone speeds / dynamics, wind) is the map seed, so it is identical
+across methods too.
+
+  (a) scale:   N in {64, 128, 256, 512}, rho_obs = 1, v ~ U[0.75, 3.25] m/s
+  (b) density: rho_obs in {0.5, 1, 1.5, 2}, N = 256, v ~ U[0.75, 3.25] m/s
+  (c) speed:   v in {0.75, 1.5, 2.25, 3.0} m/s, N = 256, rho_obs = 1, static obstacles
+
+(a) N = 256 and (b) rho_obs = 1 are the same configuration and run once (11 distinct configurations).
+
+Output in DIR (default eval/results/stress, or eval/results/stress_quick with --quick):
+
+* runs/<method>__<config>.json: one file per method x configuration (per-map metrics, mean, std over maps, wall
+  time per run and per episode, device, date). A run whose JSON exists is skipped, so an interrupted sweep resumes;
+  finished maps of an unfinished run are kept in runs/partial/ and are not recomputed either.
+* stress_table.md / stress_table.tex: the three-panel table (SR %, CR, MFCT s; mean ± std over maps; bold best,
+  underline second per column among the paper's methods; goal / orca as unranked reference rows) and, in the
+  Markdown file, wall seconds per episode per method for panel (a) (N = 512 is the last column).
+* stress_summary.json: methods run / skipped (with the reason) / failed, device, date.
+
+Wall times include JIT compilation (one compile per episode: every map has its own obstacle count).
+`--quick`: N = 64, one map, 15 s episodes, methods goal, dcbf, apf, one configuration per panel (N = 64 stands in for
+N = 256 in panels b and c): a CPU smoke test of the whole pipeline, not a result.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import os
+import sys
+import time
+import traceback
+from typing import Callable, Sequence
+
+import numpy as np
+
+from eval import tables
+from panodp_mjx.config import DynamicsConfig, EvalConfig
+
+PAPER_METHODS = ("panodp", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "dpd")
+REFERENCE_METHODS = ("orca", "goal")
+ALL_METHODS = PAPER_METHODS + REFERENCE_METHODS
+QUICK_METHODS = ("goal", "dcbf", "apf")
+QUICK_EPISODE_S = 15.0
+DEFAULT_OUT = "eval/results"
+METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "speed")
+DATE = "2026-12-14"  # the project's reference date (docs/RESULTS.md); the JSON also records the wall-clock date
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """One benchmark configuration: N drones, obstacle density rho_obs, speed (None = v ~ U(max_speed_mps))."""
+
+    n_agents: int
+    density: float
+    speed: float | None = None
+
+    @property
+    def key(self) -> str:
+        v = "rand" if self.speed is None else f"{self.speed:g}"
+        return f"N{self.n_agents}_rho{self.density:g}_v{v}"
+
+
+def _panel(pid: str, title_md: str, title_tex: str, cols) -> tuple[str, tables.Panel, list[RunConfig]]:
+    cfgs = [c for c, _, _ in cols]
+    return pid, tables.Panel(title_md, title_tex, tuple(tables.Column(c.key, md, tex) for c, md, tex in cols)), cfgs
+
+
+def paper_panels() -> list[tuple[str, tables.Panel, list[RunConfig]]]:
+    """The paper's three panels: (panel id, table panel, configurations)."""
+    return [
+        _panel("a", "(a) Scale robustness (ρ_obs = 1.0, v = rand)",
+               r"(a) Scale Robustness ($\rho_{\mathrm{obs}}\!=\!1.0$, $v_{\mathrm{drone}}\!=\!\mathrm{rand}$)",
+               [(RunConfig(n, 1.0), f"N={n}", rf"$N\!=\!{n}$") for n in (64, 128, 256, 512)]),
+        _panel("b", "(b) Obstacle density (N = 256, v = rand)",
+               r"(b) Obstacle Density ($N\!=\!256$, $v_{\mathrm{drone}}\!=\!\mathrm{rand}$)",
+               [(RunConfig(256, r), f"ρ={r:.1f}", rf"$\rho_{{\mathrm{{obs}}}}\!=\!{r:.1f}$")
+                for r in (0.5, 1.0, 1.5, 2.0)]),
+        _panel("c", "(c) Drone speed (N = 256, ρ_obs = 1.0, static obstacles)",
+               r"(c) Drone Speed ($N\!=\!256$, $\rho_{\mathrm{obs}}\!=\!1.0$, static obstacles)",
+               [(RunConfig(256, 1.0, v), f"v={v:g}", rf"$v\!=\!{v:g}$") for v in (0.75, 1.5, 2.25, 3.0)]),
+    ]
+
+
+def quick_panels() -> list[tuple[str, tables.Panel, list[RunConfig]]]:
+    """CPU smoke-test panels: one N = 64 configuration per panel."""
+    return [
+        _panel("a", "(a) Scale (quick: N = 64 only, ρ_obs = 1.0, v = rand)", r"(a) Scale (quick)",
+               [(RunConfig(64, 1.0), "N=64", r"$N\!=\!64$")]),
+        _panel("b", "(b) Obstacle density (quick: N = 64, v = rand)", r"(b) Obstacle Density (quick, $N\!=\!64$)",
+               [(RunConfig(64, 2.0), "ρ=2.0", r"$\rho_{\mathrm{obs}}\!=\!2.0$")]),
+        _panel("c", "(c) Drone speed (quick: N = 64, ρ_obs = 1.0)", r"(c) Drone Speed (quick, $N\!=\!64$)",
+               [(RunConfig(64, 1.0, 3.0), "v=3", r"$v\!=\!3$")]),
+    ]
+
+
+def unique_configs(panels) -> list[RunConfig]:
+    seen, out = set(), []
+    for _, _, cfgs in panels:
+        for c in cfgs:
+            if c.key not in seen:
+                seen.add(c.key)
+                out.append(c)
+    return out
+
+
+def run_name(method: str, cfg: RunConfig) -> str:
+    return f"{method}__{cfg.key}"
+
+
+def device_kind() -> str:
+    import jax
+    d = jax.devices()[0]
+    return f"{d.platform}:{d.device_kind}"
+
+
+def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: DynamicsConfig) -> dict:
+    """What must match for an existing run JSON to count as this run."""
+    return {"agents": cfg.n_agents, "density": cfg.density, "speed": cfg.speed, "maps": maps, "seed": seed,
+            "episode_s": ev.episode_s, "time_factor": ev.time_factor, "max_episode_s": ev.max_episode_s,
+            "margin_m": ev.margin_m, "max_speed_mps": list(dyn.max_speed_mps)}
+
+
+def _write_json(obj: dict, path: str) -> None:
+    """Atomic write (tmp + rename): a killed process never leaves a half-written result."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=2)
+    os.replace(tmp, path)
+
+
+def _read_json(path: str) -> dict | None:
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def check_methods(methods: Sequence[str], controller_kwargs: dict | None = None) -> tuple[list[str], dict]:
+    """(available methods, {unavailable method: reason}); builds each controller once (policies load here)."""
+    from panodp_mjx.controllers import make
+    ok, skipped = [], {}
+    for m in methods:
+        try:
+            make(m, **((controller_kwargs or {}).get(m, {})))
+            ok.append(m)
+        except Exception as e:  # registry miss (ValueError), missing policy (ConfigError), a broken import, ...
+            skipped[m] = f"{type(e).__name__}: {e}"
+    return ok, skipped
+
+
+def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int = 0, ev: EvalConfig = EvalConfig(),
+            dyn: DynamicsConfig = DynamicsConfig(), controller_kwargs: dict | None = None,
+            progress: bool = False, log: Callable[[str], None] = print) -> tuple[dict, bool]:
+    """Runs (or loads) one method x configuration; returns (result, ran). Writes runs/<name>.json.
+
+    Map m uses scene and episode seed `seed + m`. Finished maps are kept in runs/partial/ until the run JSON is
+    written, so a crash or kill loses at most the episode in progress.
+    """
+    from eval import episode
+    sig = _signature(cfg, maps, seed, ev, dyn)
+    path = os.path.join(out_dir, "runs", run_name(method, cfg) + ".json")
+    old = _read_json(path)
+    if old is not None:
+        if old.get("signature") == sig:
+            return old, False
+        stale = path[:-5] + ".stale.json"
+        os.replace(path, stale)
+        log(f"{os.path.basename(path)} was made with other settings {old.get('signature')}; moved to {stale}")
+    part_dir = os.path.join(out_dir, "runs", "partial")
+    t0 = time.perf_counter()
+    rows = []
+    for m in range(maps):
+        ppath = os.path.join(part_dir, f"{run_name(method, cfg)}__map{seed + m}.json")
+        prev = _read_json(ppath)
+        if prev is not None and prev.get("signature") == sig:
+            rows.append(prev["row"])
+            continue
+        r = episode.evaluate(method, n_agents=cfg.n_agents, density=cfg.density, speed=cfg.speed, maps=1,
+                             seed=seed + m, dyn=dyn, ev=ev, controller_kwargs=controller_kwargs,
+                             progress=progress)
+        row = r["maps"][0]
+        rows.append(row)
+        _write_json({"signature": sig, "row": row}, ppath)
+    wall = time.perf_counter() - t0
+    result = {
+        "method": method, "config": {**sig, "key": cfg.key, "layout": "circle-swap"}, "signature": sig,
+        "maps": rows,
+        "mean": {k: float(np.mean([r[k] for r in rows])) for k in METRIC_KEYS},
+        "std": {k: float(np.std([r[k] for r in rows])) for k in METRIC_KEYS},
+        "wall_s": wall,  # this invocation (0-ish when every map came from partial/)
+        "episode_wall_s": float(np.mean([r["wall_s"] for r in rows])),  # per episode, incl. JIT compile
+        "episode_sim_s": float(np.mean([r["episode_s"] for r in rows])),
+        "device": device_kind(), "date": DATE, "written": datetime.datetime.now().isoformat(timespec="seconds"),
+    }
+    _write_json(result, path)
+    for m in range(maps):
+        try:
+            os.remove(os.path.join(part_dir, f"{run_name(method, cfg)}__map{seed + m}.json"))
+        except OSError:
+            pass
+    return result, True
+
+
+def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]) -> dict:
+    """{method: {config key: run JSON}} of every run file present."""
+    res = {}
+    for m in methods:
+        for c in cfgs:
+            r = _read_json(os.path.join(out_dir, "runs", run_name(m, c) + ".json"))
+            if r is not None:
+                res.setdefault(m, {})[c.key] = r
+    return res
+
+
+def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | None = None,
+                 title: str = "Stress test (circle swap)") -> tuple[str, str]:
+    """Renders stress_table.md and stress_table.tex from the run files in out_dir; returns their paths."""
+    cfgs = unique_configs(panels)
+    res = load_results(out_dir, methods, cfgs)
+    tpanels = [p for _, p, _ in panels]
+    shown = [m for m in methods if m in res] + [m for m in methods if m not in res]
+    md = tables.render_markdown(res, tpanels, methods=shown, reference=REFERENCE_METHODS)
+    tex = tables.render_latex(res, tpanels, methods=shown, reference=REFERENCE_METHODS)
+    devices = sorted({r.get("device", "?") for per in res.values() for r in per.values()})
+    n_maps = sorted({len(r.get("maps", [])) for per in res.values() for r in per.values()})
+    head = [f"# {title}", "",
+            f"Device(s): {', '.join(devices) or '–'}; date {DATE}; maps per configuration: "
+            f"{', '.join(map(str, n_maps)) or '–'} (scene seeds 0, 1, ...; identical for every method). "
+            "Cells: mean ± std over maps (population std). **Bold** = best, <ins>underline</ins> = second per "
+            "column among the ranked methods; reference rows are not ranked. Privileged planners read neighbour and "
+            "obstacle state; PanoDP / DPD† use onboard depth only.", ""]
+    if summary and summary.get("skipped"):
+        head += ["Not run: " + "; ".join(f"`{m}` ({why})" for m, why in summary["skipped"].items()), ""]
+    timing_cols = panels[0][1].columns
+    timing = ["", f"**Wall seconds per episode ({panels[0][1].title_md}; includes JIT compile)**", "",
+              tables.render_timing_markdown(res, timing_cols, methods=shown)]
+    md_path, tex_path = os.path.join(out_dir, "stress_table.md"), os.path.join(out_dir, "stress_table.tex")
+    with open(md_path, "w") as f:
+        f.write("\n".join(head) + "\n" + md + "\n".join(timing))
+    with open(tex_path, "w") as f:
+        f.write(f"% panodp-mjx stress test, generated by eval/stress.py; device(s): {', '.join(devices)}\n" + tex)
+    return md_path, tex_path
+
+
+def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed: int = 0,
+              ev: EvalConfig = EvalConfig(), dyn: DynamicsConfig = DynamicsConfig(),
+              controller_kwargs: dict | None = None, progress: bool = True, episode_progress: bool = False,
+              shard: tuple[int, int] = (0, 1), title: str = "Stress test (circle swap)",
+              log: Callable[[str], None] = print) -> dict:
+    """Runs every (available method) x (configuration) not yet on disk, then writes the tables.
+
+    Args:
+      panels: `paper_panels()` or `quick_panels()` (or any list of (id, tables.Panel, [RunConfig])).
+      methods: controller names; unavailable ones (not registered yet, no shipped policy) are skipped with the
+        reason in the summary. maps, seed: map m has scene / episode seed seed + m. ev, dyn: episode configs.
+      controller_kwargs: {method: kwargs for controllers.make} (e.g. {"panodp": {"checkpoint": "..."}}).
+      shard: (k, n): run only runs k, k + n, k + 2n, ... of the run list (parallel processes / GPUs on one DIR;
+        the tables are written from whatever is on disk).
+    Returns:
+      the summary dict (also written to stress_summary.json).
+    """
+    from tqdm.auto import tqdm
+    os.makedirs(out_dir, exist_ok=True)
+    available, skipped = check_methods(methods, controller_kwargs)
+    for m, why in skipped.items():
+        log(f"skipping {m}: {why}")
+    cfgs = unique_configs(panels)
+    runs = [(m, c) for c in cfgs for m in available][shard[0]::shard[1]]
+    failed, ran, loaded = {}, [], []
+    bar = tqdm(runs, desc="stress runs", unit="run", disable=not progress)
+    for m, c in bar:
+        bar.set_postfix_str(run_name(m, c))
+        kw = (controller_kwargs or {}).get(m)
+        try:
+            res, did = run_one(m, c, out_dir, maps=maps, seed=seed, ev=ev, dyn=dyn,
+                               controller_kwargs=kw, progress=episode_progress, log=log)
+        except KeyboardInterrupt:
+            raise
+        except Exception as e:
+            failed[run_name(m, c)] = f"{type(e).__name__}: {e}"
+            log(f"run {run_name(m, c)} FAILED: {type(e).__name__}: {e}\n{traceback.format_exc(limit=3)}")
+            continue
+        (ran if did else loaded).append(run_name(m, c))
+        if did:
+            mm = res["mean"]
+            bar.write(f"{run_name(m, c)}: SR {100 * mm['sr']:.1f}% CR {mm['cr']:.2f} MFCT {mm['mfct']:.1f}s "
+                      f"({res['wall_s']:.0f} s wall)")
+    bar.close()
+    summary = {"methods": list(methods), "available": available, "skipped": skipped, "failed": failed,
+               "ran": ran, "already_done": loaded, "configs": [c.key for c in cfgs], "maps": maps, "seed": seed,
+               "episode_s": ev.episode_s, "device": device_kind(), "date": DATE, "shard": list(shard)}
+    md, tex = write_tables(out_dir, panels, methods, summary, title=title)
+    summary["tables"] = [md, tex]
+    _write_json(summary, os.path.join(out_dir, "stress_summary.json" if shard[1] == 1
+                                      else f"stress_summary_shard{shard[0]}of{shard[1]}.json"))
+    log(f"ran {len(ran)} runs, {len(loaded)} already done, {len(failed)} failed, {len(skipped)} methods skipped; "
+        f"wrote {md} and {tex}")
+    return summary
+
+
+def parse_methods(s: str | None, default: Sequence[str]) -> list[str]:
+    from panodp_mjx.controllers.base import CONTROLLER_NAMES
+    if not s:
+        return list(default)
+    names = [x.strip() for x in s.split(",") if x.strip()]
+    bad = [n for n in names if n not in CONTROLLER_NAMES]
+    if bad:
+        raise ValueError(f"--methods: unknown controller(s) {bad}; choose from {', '.join(CONTROLLER_NAMES)}")
+    return names
+
+
+def _parse_shard(s: str | None) -> tuple[int, int]:
+    if not s:
+        return 0, 1
+    k, n = (int(x) for x in s.split("/"))
+    if not 0 <= k < n:
+        raise ValueError(f"--shard: need K/N with 0 <= K < N, got {s!r}")
+    return k, n
+
+
+def out_dir_for(a, name: str) -> str:
+    """--out as given, except that the parser default eval/results gets a per-study subfolder."""
+    out = getattr(a, "out", None) or DEFAULT_OUT
+    if os.path.normpath(out) == os.path.normpath(DEFAULT_OUT):
+        out = os.path.join(out, name + ("_quick" if getattr(a, "quick", False) else ""))
+    return out
+
+
+def stress_main(a) -> int:
+    quick = bool(getattr(a, "quick", False))
+    try:
+        methods = parse_methods(getattr(a, "methods", None), QUICK_METHODS if quick else ALL_METHODS)
+        shard = _parse_shard(getattr(a, "shard", None))
+    except ValueError as e:
+        print(f"panodp bench stress: error: {e}", file=sys.stderr)
+        return 2
+    maps = getattr(a, "maps", None) or (1 if quick else 3)
+    episode_s = getattr(a, "episode_s", None) or (QUICK_EPISODE_S if quick else None)
+    ev = EvalConfig(episode_s=episode_s)
+    panels = quick_panels() if quick else paper_panels()
+    out = out_dir_for(a, "stress")
+    kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in ("panodp", "dpd")
+              if getattr(a, f"{m}_checkpoint", None)}
+    print(f"stress test: {len(unique_configs(panels))} configurations x {len(methods)} methods, {maps} map(s), "
+          f"episode {'auto' if episode_s is None else f'{episode_s:g} s'}, device {device_kind()}, out {out}")
+    summary = run_sweep(panels, methods, out, maps=maps, seed=getattr(a, "seed", None) or 0, ev=ev,
+                        controller_kwargs=kwargs, progress=not getattr(a, "quiet", False),
+                        episode_progress=getattr(a, "episode_progress", False), shard=shard,
+                        title="Stress test (circle swap)" + (" — quick CPU smoke subset, not a result" if quick else ""))
+    return 1 if summary["failed"] else 0
+
+
+def main(a) -> int:
+    """Entry point of `panodp bench stress|occlusion` (a = parsed args with which, quick, out, methods)."""
+    if getattr(a, "which", "stress") == "occlusion":
+        from eval import occlusion
+        return occlusion.main(a)
+    return stress_main(a)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m eval.stress", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("which", choices=["stress", "occlusion"])
+    p.add_argument("--quick", action="store_true", help="CPU-sized subset")
+    p.add_argument("--out", default=DEFAULT_OUT, help="results directory (default eval/results/<study>[_quick])")
+    p.add_argument("--methods", default=None, help="comma-separated controller names")
+    p.add_argument("--maps", type=int, default=None, help="stress: maps per configuration (default 3; quick 1)")
+    p.add_argument("--seed", type=int, default=None, help="first scene seed (stress, default 0) / first seed "
+                   "(occlusion, default 0)")
+    p.add_argument("--episode-s", type=float, default=None, help="stress: episode length (default auto; quick 15)")
+    p.add_argument("--shard", default=None, help="stress: K/N, run every N-th run starting at K")
+    p.add_argument("--seeds", type=int, default=None, help="occlusion: number of seeds (default 10; quick 2)")
+    p.add_argument("--drones", type=int, default=None, help="occlusion: drones per seed (default 1024)")
+    p.add_argument("--horizon", type=int, default=None, help="occlusion: control steps T (default 165)")
+    p.add_argument("--world-batch", type=int, default=None, help="occlusion: worlds per jitted call")
+    p.add_argument("--panodp-checkpoint", default=None, help="policy directory for panodp (default: shipped)")
+    p.add_argument("--dpd-checkpoint", default=None, help="policy directory for dpd (default: shipped)")
+    p.add_argument("--episode-progress", action="store_true", help="stress: per-episode progress bars")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    return p
+
+
+if __name__ == "__main__":
+    sys.exit(main(build_parser().parse_args()))

@@ -1,0 +1,218 @@
+"""Stress benchmark driver, table rendering, occlusion helpers and the veer measure (CPU, ~1 min)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import numpy as np
+import pytest
+
+from eval import occlusion, stress, tables
+from panodp_mjx.config import EvalConfig, SceneConfig, SensorConfig
+
+# ---------------------------------------------------------------------------------------------------------------
+# Tables
+
+
+def _res(sr, cr, mfct, std=0.0, maps=3):
+    return {"mean": {"sr": sr, "cr": cr, "mfct": mfct}, "std": {"sr": std, "cr": std, "mfct": std},
+            "maps": [{}] * maps}
+
+
+PANEL = tables.Panel("(a) test", "(a) test", (tables.Column("c1", "N=1", "$N=1$"), tables.Column("c2", "N=2", "$N=2$")))
+
+
+def test_rank_marks_directions_ties_and_missing():
+    up = tables.rank_marks({"a": 0.9, "b": 0.8, "c": 0.7, "d": None}, higher_better=True, decimals=2)
+    assert up == {"a": "best", "b": "second", "c": None, "d": None}
+    down = tables.rank_marks({"a": 0.9, "b": 0.8, "c": 0.7}, higher_better=False, decimals=2)
+    assert down == {"a": None, "b": "second", "c": "best"}
+    # ties as displayed: 0.871 and 0.874 both print 0.87 -> both best; dense ranking: next value is second
+    tie = tables.rank_marks({"a": 0.871, "b": 0.874, "c": 0.90, "e": 0.95}, higher_better=False, decimals=2)
+    assert tie == {"a": "best", "b": "best", "c": "second", "e": None}
+    tie2 = tables.rank_marks({"a": 0.5, "b": 0.9, "c": 0.9}, higher_better=True, decimals=1)
+    assert tie2 == {"a": "second", "b": "best", "c": "best"}
+    assert tables.rank_marks({"a": 1.0, "b": float("nan")}, True, 1) == {"a": "best", "b": None}
+    assert tables.rank_marks({"a": None}, True, 1) == {"a": None}
+
+
+def test_markdown_and_latex_mark_placement():
+    res = {
+        "panodp": {"c1": _res(0.90, 0.20, 30.0), "c2": _res(0.70, 0.50, 20.0)},
+        "dcbf": {"c1": _res(0.80, 0.10, 30.0), "c2": _res(0.75, 0.40, 25.0)},
+        "apf": {"c1": _res(0.50, 0.30, 10.0)},  # c2 missing
+        "goal": {"c1": _res(0.99, 0.00, 99.0), "c2": _res(0.99, 0.00, 99.0)},  # reference: never ranked
+    }
+    methods = ["panodp", "dcbf", "apf", "dpd", "goal"]  # dpd: not run at all
+    md = tables.render_markdown(res, [PANEL], methods=methods, reference=("goal",))
+    rows = {ln.split(" | ")[0].lstrip("| "): ln.strip("| ").split(" | ")[1:] for ln in md.splitlines()
+            if ln.startswith("| ") and not ln.startswith("| Method") and not ln.startswith("| ·")}
+    # columns: c1 SR, c1 CR, c1 MFCT, c2 SR, c2 CR, c2 MFCT
+    p, d, a, dpd, g = (rows[tables.METHOD_LABELS_MD[m]] for m in methods)
+    assert p[0] == "**90.0** ± 0.0" and d[0] == "<ins>80.0</ins> ± 0.0" and a[0] == "50.0 ± 0.0"
+    assert d[1].startswith("**0.10**") and p[1].startswith("<ins>0.20</ins>") and a[1] == "0.30 ± 0.00"
+    assert p[2].startswith("**30.0**") and d[2].startswith("**30.0**") and a[2].startswith("<ins>10.0</ins>")
+    assert d[3].startswith("**75.0**") and p[3].startswith("<ins>70.0</ins>") and a[3] == "–"
+    assert dpd == ["–"] * 6
+    assert all("**" not in c and "<ins>" not in c for c in g) and g[0].startswith("99.0")
+    # one map -> no std
+    md1 = tables.render_markdown({"dcbf": {"c1": _res(0.8, 0.1, 3.0, maps=1)}}, [PANEL])
+    assert "| **80.0** | **0.10** | **3.0** | – |" in md1
+
+    tex = tables.render_latex(res, [PANEL], methods=methods, reference=("goal",))
+    lines = tex.splitlines()
+    assert lines[0] == r"\begin{tabular}{l|ccc|ccc}"
+    prow = next(ln for ln in lines if ln.startswith("PanoDP"))
+    cells = [c.strip() for c in prow.rstrip(r" \\").split("&")]
+    assert cells[1] == r"\textbf{90.0}{\tiny$\pm$0.0}" and cells[2].startswith(r"\underline{0.20}")
+    grow = next(ln for ln in lines if ln.startswith("Goal"))
+    assert r"\textbf" not in grow and r"\underline" not in grow
+    assert next(ln for ln in lines if ln.startswith(r"DPD$^\dagger$")).count("--") == 6
+    assert r"\multicolumn{7}{c}{\textbf{(a) test}} \\" in lines
+
+
+def test_latex_panels_of_different_widths_pad():
+    p2 = tables.Panel("(b)", "(b)", (tables.Column("c1", "x", "x"),))
+    tex = tables.render_latex({"dcbf": {"c1": _res(0.8, 0.1, 3.0)}}, [PANEL, p2])
+    for ln in tex.splitlines():
+        if ln.endswith(r"\\") and not ln.startswith(r"\multicolumn"):
+            assert ln.count("&") == 6 or r"\multicolumn{3}" in ln, ln
+
+
+def test_paper_panels_cover_the_sweeps():
+    panels = stress.paper_panels()
+    cfgs = {pid: [c.key for c in cs] for pid, _, cs in panels}
+    assert cfgs["a"] == ["N64_rho1_vrand", "N128_rho1_vrand", "N256_rho1_vrand", "N512_rho1_vrand"]
+    assert cfgs["b"] == ["N256_rho0.5_vrand", "N256_rho1_vrand", "N256_rho1.5_vrand", "N256_rho2_vrand"]
+    assert cfgs["c"] == ["N256_rho1_v0.75", "N256_rho1_v1.5", "N256_rho1_v2.25", "N256_rho1_v3"]
+    assert len(stress.unique_configs(panels)) == 11  # (a) N=256 is (b) rho=1
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Identical maps
+
+
+def _obstacle_arrays(world):
+    ids = world.info.obstacle_geom
+    m = world.model
+    return np.asarray(m.geom_pos[ids]), np.asarray(m.geom_size[ids]), np.asarray(m.geom_type[ids])
+
+
+def test_same_seed_same_map_for_every_method():
+    from panodp_mjx import scene
+    a = _obstacle_arrays(scene.circle_swap(SceneConfig(n_agents=64, density=1.0, seed=1)))
+    b = _obstacle_arrays(scene.circle_swap(SceneConfig(n_agents=64, density=1.0, seed=1)))
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    c = _obstacle_arrays(scene.circle_swap(SceneConfig(n_agents=64, density=1.0, seed=2)))
+    assert a[0].shape != c[0].shape or not np.array_equal(a[0], c[0])
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Sweep driver: writes JSON + tables, resumes
+
+
+def test_quick_sweep_writes_and_resumes(tmp_path):
+    cfg = stress.RunConfig(8, 0.5, None)
+    panels = [stress._panel("a", "(a) tiny", "(a) tiny", [(cfg, "N=8", "$N=8$")])]
+    methods = ["goal", "apf", "no_such_method"]
+    ev = EvalConfig(episode_s=0.5)
+    out = str(tmp_path)
+    logs = []
+    s1 = stress.run_sweep(panels, methods, out, maps=1, ev=ev, progress=False, log=logs.append)
+    assert sorted(s1["ran"]) == ["apf__N8_rho0.5_vrand", "goal__N8_rho0.5_vrand"]
+    assert "no_such_method" in s1["skipped"] and not s1["failed"]
+    runs = {}
+    for m in ("goal", "apf"):
+        with open(os.path.join(out, "runs", f"{m}__N8_rho0.5_vrand.json")) as f:
+            runs[m] = json.load(f)
+        r = runs[m]
+        assert set(r["mean"]) >= {"sr", "cr", "mfct"} and len(r["maps"]) == 1
+        assert r["wall_s"] > 0 and r["episode_wall_s"] > 0 and r["device"]
+    assert runs["goal"]["maps"][0]["seed"] == runs["apf"]["maps"][0]["seed"] == 0  # same map for both
+    md = open(os.path.join(out, "stress_table.md")).read()
+    tex = open(os.path.join(out, "stress_table.tex")).read()
+    assert "APF-CPP" in md and "Goal" in md and "no_such_method" in md and r"\begin{tabular}" in tex
+    assert "**" in md and r"\textbf" in tex
+    # second call: nothing recomputed
+    s2 = stress.run_sweep(panels, methods, out, maps=1, ev=ev, progress=False, log=logs.append)
+    assert s2["ran"] == [] and sorted(s2["already_done"]) == sorted(s1["ran"])
+    # run_one on its own also loads the finished run instead of recomputing it
+    assert stress.run_one("goal", cfg, out, maps=1, ev=EvalConfig(episode_s=0.5), log=logs.append)[1] is False
+
+
+def test_bench_dispatch(monkeypatch):
+    called = {}
+    monkeypatch.setattr(occlusion, "main", lambda a: called.setdefault("occ", a) and 7)
+    ns = argparse.Namespace(which="occlusion", quick=True, out="eval/results", methods=None)
+    assert stress.main(ns) == 7 and called["occ"] is ns
+    assert stress.out_dir_for(ns, "occlusion") == os.path.join("eval/results", "occlusion_quick")
+    with pytest.raises(ValueError):
+        stress.parse_methods("goal,bogus", ())
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Occlusion helpers and the veer measure
+
+
+def test_camera_conditions_names():
+    conds = occlusion.camera_conditions(SensorConfig())
+    assert conds == [("none", ()), ("front", (0,)), ("left", (1,)), ("back", (2,)), ("right", (3,))]
+    assert occlusion.camera_conditions(None) == [("none", ())]
+
+
+def _head_on(side: float, dz: float = 0.0, t: int = 61, offset0: float = 0.0):
+    """Drone 0 flies +x from x=-10, drone 1 flies -x from x=+10 (2 m/s); near the middle each swerves by `side`
+    to its own right (side > 0) or left (side < 0); drone 1 is `dz` higher."""
+    ts = np.arange(t) * 0.1
+    x0 = -10 + 2 * ts
+    bump = np.exp(-((x0 / 2.5) ** 2))  # lateral swerve peaked where they meet (x = 0)
+    p0 = np.stack([x0, offset0 - side * bump, np.full(t, 2.0)], -1)  # drone 0's right is -y
+    p1 = np.stack([-x0, +side * bump, np.full(t, 2.0 + dz)], -1)  # drone 1 (flying -x): right is +y
+    pos = np.stack([p0, p1], 1)
+    vel = np.gradient(pos, 0.1, axis=0)
+    return pos, vel, np.ones((t, 2), bool)
+
+
+def test_veer_right_left_vertical_and_not_head_on():
+    e = occlusion.head_on_encounters(*_head_on(+0.5))
+    assert list(e["side"]) == ["right"] and e["s"][0] == pytest.approx(1.0, abs=0.05)
+    e = occlusion.head_on_encounters(*_head_on(-0.5))
+    assert list(e["side"]) == ["left"] and e["s"][0] == pytest.approx(-1.0, abs=0.05)
+    e = occlusion.head_on_encounters(*_head_on(+0.2, dz=1.0))
+    assert list(e["side"]) == ["vertical"]
+    # parallel flight (same direction) is not an encounter
+    pos, vel, valid = _head_on(0.0)
+    pos[:, 1] = pos[:, 0] + np.array([0.0, 1.0, 0.0])
+    vel[:, 1] = vel[:, 0]
+    assert occlusion.head_on_encounters(pos, vel, valid)["side"].size == 0
+    # offset far larger than max_pred_miss_m: not head-on
+    pos, vel, valid = _head_on(0.0, offset0=3.0)
+    assert occlusion.head_on_encounters(pos, vel, valid)["side"].size == 0
+    # one drone frozen before they are abreast: unresolved
+    pos, vel, valid = _head_on(+0.5)
+    valid[40:, 1] = False
+    e = occlusion.head_on_encounters(pos, vel, valid)
+    assert list(e["side"]) == ["unresolved"]
+    summ = occlusion.veer_summary([occlusion.head_on_encounters(*_head_on(+0.5)),
+                                   occlusion.head_on_encounters(*_head_on(+0.4)),
+                                   occlusion.head_on_encounters(*_head_on(-0.5)), e])
+    assert (summ["n_right"], summ["n_left"], summ["n_unresolved"], summ["n_head_on"]) == (2, 1, 1, 4)
+    assert summ["right_fraction"] == pytest.approx(2 / 3)
+    assert summ["p_value_vs_half"] == pytest.approx(1.0)
+    assert occlusion.binomial_two_sided_p(10, 10) == pytest.approx(2 / 1024)
+
+
+def test_single_drone_layouts_split_worlds():
+    import jax
+    from panodp_mjx import scene
+    t = scene.train_template(n_drones=8, max_obstacles=6)
+    cfg = SceneConfig(layout="train", train_group_size=(8, 8))
+    tw = scene.sample_train_worlds(jax.random.PRNGKey(0), t.info, 3, cfg)
+    one = occlusion.single_drone_layouts(tw)
+    assert one.body_pos.shape == (24, 1, 3) and one.obstacle_pos.shape == (24, 6, 3)
+    np.testing.assert_array_equal(np.asarray(one.body_pos[9, 0]), np.asarray(tw.body_pos[1, 1]))
+    np.testing.assert_array_equal(np.asarray(one.obstacle_pos[9]), np.asarray(tw.obstacle_pos[1]))
+    assert float(one.max_speed[9]) == float(tw.max_speed[1])

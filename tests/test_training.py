@@ -1,0 +1,135 @@
+"""Training: a tiny run lowers the loss, checkpoints resume exactly, configs are validated, data parallel = serial."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import numpy as np
+import pytest
+
+from panodp_mjx import checkpoint, policy, training
+from panodp_mjx.errors import ConfigError
+from train import trainer
+
+
+EVAL_KEYS = [jax.random.PRNGKey(100 + i) for i in range(4)]
+
+
+def _held_out_loss(tr, params):
+    """Mean loss on four fixed random batches of worlds (the training batches are fresh every iteration)."""
+    return float(np.mean([float(tr.loss(params, k)[0]) for k in EVAL_KEYS]))
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    run_dir = str(tmp_path_factory.mktemp("tiny"))
+    tc = trainer.load_config("tiny")
+    tr = training.make_trainer(tc)
+    before = _held_out_loss(tr, tr.init_state().params)
+    summary = trainer.run(tc, run_dir, iters=30, progress=False, trainer=tr)
+    ts = checkpoint.restore_train_state(checkpoint.list_checkpoints(run_dir)[-1], tr.init_state())
+    after = _held_out_loss(tr, ts.params)
+    return tc, run_dir, summary, (before, after), tr
+
+
+def test_tiny_run_lowers_loss(tiny_run):
+    tc, run_dir, summary, (before, after), _ = tiny_run
+    rows = trainer.read_log(run_dir)
+    assert summary["iterations"] == 30 and len(rows) == 30
+    loss = np.array([r["loss"] for r in rows])
+    assert np.all(np.isfinite(loss)) and all(np.isfinite(r["grad_norm"]) for r in rows)
+    assert summary["skipped"] == 0
+    assert after < 0.85 * before, (before, after)
+    for key in trainer.TABLE_KEYS:
+        assert key in rows[-1]
+    assert os.path.isfile(os.path.join(run_dir, trainer.CURVE_FILE))
+
+
+def test_resume_continues_the_same_run(tiny_run, tmp_path):
+    tc, run_dir, _, _, tr = tiny_run
+    # Run A: 4 iterations straight. Run B: 2 iterations, stop, resume to 4. Same parameters and RNG.
+    a, b = str(tmp_path / "a"), str(tmp_path / "b")
+    trainer.run(tc, a, iters=4, progress=False, trainer=tr)
+    trainer.run(tc, b, iters=2, progress=False, trainer=tr)
+    trainer.run(tc, b, iters=4, resume=True, progress=False, trainer=tr)
+    target = tr.init_state()
+    sa = checkpoint.restore_train_state(checkpoint.list_checkpoints(a)[-1], target)
+    sb = checkpoint.restore_train_state(checkpoint.list_checkpoints(b)[-1], target)
+    assert int(sa.step) == int(sb.step) == 4
+    np.testing.assert_array_equal(np.asarray(sa.rng), np.asarray(sb.rng))
+    for x, y in zip(jax.tree_util.tree_leaves(sa.params), jax.tree_util.tree_leaves(sb.params)):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-6, atol=1e-7)
+    la = [r["loss"] for r in trainer.read_log(a)]
+    lb = [r["loss"] for r in trainer.read_log(b)]
+    np.testing.assert_allclose(la, lb, rtol=1e-5)
+
+
+def test_exported_policy_round_trip(tiny_run):
+    from panodp_mjx import policy_controller
+    tc, run_dir, _, _, tr = tiny_run
+    ctrl = policy_controller.load(os.path.join(run_dir, "policy"))
+    ts = checkpoint.restore_train_state(checkpoint.list_checkpoints(run_dir)[-1], tr.init_state())
+    img = np.random.default_rng(0).normal(size=(3,) + ctrl.pcfg.input_hw).astype(np.float32)
+    st = np.random.default_rng(1).normal(size=(3, 10)).astype(np.float32)
+    h = policy.initial_carry(ctrl.pcfg, 3)
+    out1 = policy.apply(ctrl.params, ctrl.pcfg, h, img, st)
+    out2 = policy.apply(ts.params, ctrl.pcfg, h, img, st)
+    for x, y in zip(out1, out2):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_config_validation_names_the_field(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nhorizn: 10\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml.*horizn"):
+        trainer.load_config(str(bad))
+    bad.write_text("batch_drones: 12\ndrones_per_world: 8\n")
+    with pytest.raises(ConfigError, match="batch_drones"):
+        trainer.load_config(str(bad))
+    bad.write_text("variant: transformer\n")
+    with pytest.raises(ConfigError, match="variant"):
+        trainer.load_config(str(bad))
+    bad.write_text("sensor:\n  fov_deg: 200\n")
+    with pytest.raises(ConfigError, match="fov_deg"):
+        trainer.load_config(str(bad))
+    with pytest.raises(ConfigError, match="no such config"):
+        trainer.load_config("does_not_exist")
+
+
+def test_every_shipped_config_loads():
+    for name in trainer.available_configs():
+        tc = trainer.load_config(name)
+        assert tc.name == name
+
+
+_TWO_DEVICE = textwrap.dedent("""
+    import os, json
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    import jax, numpy as np
+    from train import trainer
+    from panodp_mjx import training
+    tc = trainer.load_config("tiny", {"batch_drones": 16, "horizon": 4})
+    out = {}
+    for k in (1, 2):
+        tr = training.make_trainer(tc, devices=jax.devices()[:k])
+        ts = tr.init_state()
+        ts, log = tr.step(ts)
+        out[k] = {"loss": float(log["loss"]),
+                  "params": [np.asarray(x).ravel()[:50].tolist() for x in jax.tree_util.tree_leaves(ts.params)]}
+    print(json.dumps({"n_devices": len(jax.devices()), "out": out}))
+""")
+
+
+def test_two_device_step_equals_one_device_step():
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    res = subprocess.run([sys.executable, "-c", _TWO_DEVICE], capture_output=True, text=True, env=env, timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:]
+    data = json.loads(res.stdout.strip().splitlines()[-1])
+    assert data["n_devices"] == 2
+    one, two = data["out"]["1"], data["out"]["2"]
+    np.testing.assert_allclose(one["loss"], two["loss"], rtol=1e-5)
+    for a, b in zip(one["params"], two["params"]):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
