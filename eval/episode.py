@@ -64,21 +64,23 @@ def run_episode(
     record: bool = False,
     progress: bool = True,
     desc: str = "",
+    gust: Any = None,
 ) -> EpisodeResult:
     """Runs one episode of `world` under `controller` in jitted chunks of `chunk` control steps.
 
     The episode ends after `episode_steps` or as soon as every drone has arrived or is frozen (only when no
-    obstacle moves). CR is normalised by the simulated time actually run.
+    obstacle moves); CR and MFCT use the nominal episode length either way.
 
     Args:
       world: the scene. controller: any registered controller. seed: episode RNG (speeds, wind, noise).
       dyn, ev: configs; ev.speed_mps fixes every drone's speed, None draws v ~ U(dyn.max_speed_mps) per drone.
       pano: panorama config (default: the controller's own, else PanoramaConfig()). failed_cams: camera indices replaced by max range before stitching.
       chunk: control steps per jitted call (progress granularity). record: keep the per-step StepInfo.
+      gust: optional spatio-temporal wind field (Env.create's `gust`), e.g. bamboo.make_gust.
     """
     pano = pano or getattr(controller, "pano", None) or PanoramaConfig()
     env = env_lib.Env.create(world, dyn=dyn, sensor=controller_sensor(controller), pano=pano, eval_cfg=ev,
-                             failed_cams=tuple(failed_cams))
+                             failed_cams=tuple(failed_cams), gust=gust)
     rng = jax.random.PRNGKey(seed)
     k_par, k_reset, k_ctrl, k_run = jax.random.split(rng, 4)
     params = dynamics.sample_params(k_par, dyn, env.n, v_max=ev.speed_mps)
@@ -92,7 +94,7 @@ def run_episode(
     bar = tqdm(total=total, desc=desc or controller.name, unit="step", disable=not progress, leave=False)
     while done < total:
         k_run, key = jax.random.split(k_run)
-        state, carry, out = run(mx, state, carry, key)
+        state, carry, out = run(mx, state, carry, key, jnp.int32(total))
         n = min(chunk, total - done)
         if record:
             outs.append(jax.tree_util.tree_map(lambda x: np.asarray(x[:n]), out))
@@ -104,8 +106,9 @@ def run_episode(
         if finished and not moving:
             break
     bar.close()
-    # The last chunk may overrun `total`; metrics count what was simulated (at most one chunk extra).
-    episode_s = float(state.step) * dyn.ctrl_dt
+    # Steps past `total` are no-ops inside the rollout. After an early stop (every drone arrived or frozen, static
+    # obstacles) nothing can change any more, so the metrics use the nominal episode length for every method.
+    episode_s = total * dyn.ctrl_dt
     m = metrics.MetricAccumulator.finalize(state.acc, episode_s)
     m = {k: float(v) for k, v in m.items()}
     traj = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *outs) if record and outs else None
@@ -142,7 +145,11 @@ def evaluate(
         cfg = SceneConfig(layout=layout, n_agents=n_agents, density=density, seed=seed + m,
                           dynamic_fraction=dynamic_fraction)
         world = world_fn(cfg) if world_fn else scene_lib.make_scene(cfg, dyn, obstacles_xml=obstacles_xml)
-        res = run_episode(world, controller, seed=seed + m, dyn=dyn, ev=ev, failed_cams=failed_cams,
+        gust = None
+        if layout == "bamboo":  # the bamboo forest comes with its stochastic wind field (never seen in training)
+            from panodp_mjx import bamboo
+            gust = bamboo.make_gust(cfg, seed + m)
+        res = run_episode(world, controller, seed=seed + m, dyn=dyn, ev=ev, failed_cams=failed_cams, gust=gust,
                           progress=progress, desc=f"{controller_name} map {m + 1}/{maps}")
         row = {k: res.metrics[k] for k in METRIC_KEYS}
         row.update(n_collided=res.metrics.get("n_collided"), episode_s=res.metrics.get("episode_s"),

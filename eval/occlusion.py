@@ -8,10 +8,11 @@ arena" and "eight start-goal pairs mirror-symmetric about the longitudinal axis"
 distribution with full groups** — `scene.sample_train_worlds` on an 8-slot template with train_group_size = (8, 8),
 i.e. 1024 drones = 128 worlds of 8 drones, swap pattern U{0..7}, side distance D ~ U(10, 20) m, 48 sphere slots at
 rho ~ U(0.5, 2.5) uniform in the D x D square, scene rotation psi ~ U(-0.75, 0.75) rad, one group speed
-v ~ U(0.75, 3.25) m/s per world. Every pattern is mirror-symmetric about the world's longitudinal axis (shuffle: in
-distribution), obstacles are uniform and psi is symmetric, so the *distribution* of scenes is left-right symmetric:
-a left/right difference in the results cannot come from the scenes. Seed s draws the layouts from
-PRNGKey(s) and the episode noise from PRNGKey(10000 + s), identical for every condition.
+v ~ U(0.75, 3.25) m/s per world. Each world is then mirrored (y -> -y) with probability 1/2: all patterns but
+interleave are mirror-symmetric already (shuffle in distribution), obstacles are uniform and psi is symmetric, so
+with the mirroring the *distribution* of scenes is exactly left-right symmetric and a left/right difference in the
+results cannot come from the scenes. Seed s draws the layouts from PRNGKey(s) (mirroring from fold_in(., 1)) and
+the episode noise from PRNGKey(10000 + s), identical for every condition.
 
 Modes:
 * multi: the 8 drones of a world fly together (inter-drone encounters);
@@ -31,7 +32,8 @@ both are still flying; the signed lateral offset there, s = (u × (p_j - p_i))_z
 i.e. both kept right ("right-hand traffic"), < 0 for a left-hand pass. Pairs separated more vertically than
 laterally at that moment count as "vertical"; pairs never abreast (collision, stall, episode end) as "unresolved".
 We report right / left fractions of the lateral passes with a Wilson 95 % interval and an exact two-sided binomial
-p-value against 50 %, and the mean veer s - s_pred (s_pred: the straight-line signed miss at the encounter start).
+p-value against 50 %, the mean veer s - s_pred (s_pred: the straight-line signed miss at the encounter start), and
+how many of the lateral passes the straight-line prediction already put on the right / left (n_pred_right / left).
 
 Output in DIR (default eval/results/occlusion[_quick]): runs/<method>__<mode>__<condition>.json (per-seed SR,
 arrival, veer counts; skipped when present, so the study resumes), occlusion.json (summary), occlusion.md, and
@@ -42,12 +44,11 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import json
 import math
 import os
 import sys
 import time
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -191,6 +192,7 @@ def veer_summary(encounters: Sequence[dict]) -> dict:
     lat = np.isin(side, ["right", "left"])
     veer = s[lat] - s_pred[lat]
     return {"n_head_on": int(side.size), **{f"n_{k}": v for k, v in n.items()},
+            "n_pred_right": int(np.sum(s_pred[lat] > 0)), "n_pred_left": int(np.sum(s_pred[lat] < 0)),
             "right_fraction": n["right"] / lateral if lateral else float("nan"),
             "right_ci95": [lo, hi], "p_value_vs_half": binomial_two_sided_p(n["right"], lateral),
             "mean_lateral_m": float(np.mean(s[lat])) if lateral else float("nan"),
@@ -212,11 +214,27 @@ def camera_conditions(sensor) -> list[tuple[str, tuple[int, ...]]]:
     return conds
 
 
+def mirror_y(tw, flip):
+    """Reflects the worlds where `flip` (W,) is True about the world x axis (y -> -y of drones, goals, spheres)."""
+    import jax.numpy as jnp
+    sign = jnp.where(flip, -1.0, 1.0)
+    ref = lambda p: p.at[..., 1].multiply(sign.reshape((-1,) + (1,) * (p.ndim - 2)).astype(p.dtype))
+    return tw.replace(body_pos=ref(tw.body_pos), goal_w=ref(tw.goal_w), obstacle_pos=ref(tw.obstacle_pos),
+                      yaw=jnp.where(flip, -tw.yaw, tw.yaw))
+
+
 def sample_layouts(seed: int, cfg: OcclusionConfig, template_info):
+    """The W layouts of one seed: training worlds, each mirrored about the x axis with probability 1/2.
+
+    The mirroring makes the scene distribution exactly left-right symmetric: the interleave pattern alone is not
+    (side B is shifted by +gap/2), which would give 4 head-on pairs passing right-hand against 3 left-hand in
+    straight-line prediction.
+    """
     import jax
     from panodp_mjx import scene
-    return scene.sample_train_worlds(jax.random.PRNGKey(seed), template_info, cfg.n_worlds, cfg.scene,
-                                     cfg.dyn.max_speed_mps)
+    key = jax.random.PRNGKey(seed)
+    tw = scene.sample_train_worlds(key, template_info, cfg.n_worlds, cfg.scene, cfg.dyn.max_speed_mps)
+    return mirror_y(tw, jax.random.bernoulli(jax.random.fold_in(key, 1), 0.5, (cfg.n_worlds,)))
 
 
 def single_drone_layouts(tw):
@@ -280,6 +298,7 @@ def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionConfi
     base_mx = mjx.put_model(template.model)
     per_seed, encounters, t0 = [], [], time.perf_counter()
     for s in range(cfg.first_seed, cfg.first_seed + cfg.seeds):
+        t_seed = time.perf_counter()
         tw = sample_layouts(s, cfg, multi_t.info)
         if mode == "single":
             tw = single_drone_layouts(tw)
@@ -302,7 +321,8 @@ def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionConfi
         viol, arr, act = np.concatenate(viol), np.concatenate(arr), np.concatenate(act)
         n_act = int(act.sum())
         per_seed.append({"seed": s, "n_drones": n_act, "sr": float(((~viol) & act).sum() / max(n_act, 1)),
-                         "arrival": float((arr & act).sum() / max(n_act, 1))})
+                         "arrival": float((arr & act).sum() / max(n_act, 1)),
+                         "wall_s": time.perf_counter() - t_seed})  # the first seed includes the JIT compile
     sr = [r["sr"] for r in per_seed]
     res = {"per_seed": per_seed, "sr_mean": float(np.mean(sr)), "sr_std": float(np.std(sr)),
            "arrival_mean": float(np.mean([r["arrival"] for r in per_seed])), "wall_s": time.perf_counter() - t0}
@@ -318,7 +338,7 @@ def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionConfi
 def _signature(cfg: OcclusionConfig, veer: VeerConfig) -> dict:
     return {"n_drones": cfg.n_drones, "drones_per_world": cfg.drones_per_world, "horizon": cfg.horizon,
             "seeds": cfg.seeds, "first_seed": cfg.first_seed, "max_obstacles": cfg.max_obstacles,
-            "group_size": list(cfg.scene.train_group_size), "veer": dataclasses.asdict(veer)}
+            "group_size": list(cfg.scene.train_group_size), "mirror": True, "veer": dataclasses.asdict(veer)}
 
 
 def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = OcclusionConfig(),
@@ -395,8 +415,8 @@ def render_markdown(summary: dict) -> str:
         lines += [f"* `{m}` not run: {why}"]
     for m, modes in summary["results"].items():
         lines += ["", f"## {m}", "", "| mode | condition | SR (%) | Δ (pp) | arrival (%) | head-on | right | left | "
-                  "vertical | unresolved | right fraction [95% CI] | p vs 50% | mean veer (m) |",
-                  "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: |"]
+                  "vertical | unresolved | right fraction [95% CI] | p vs 50% | mean veer (m) | straight-line R / L |",
+                  "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: |"]
         for mode, conds in modes.items():
             base = conds.get("none", {}).get("sr_mean")
             for cond, r in conds.items():
@@ -411,9 +431,10 @@ def render_markdown(summary: dict) -> str:
                     row += [str(v["n_head_on"]), str(v["n_right"]), str(v["n_left"]), str(v["n_vertical"]),
                             str(v["n_unresolved"]), fr,
                             f"{v['p_value_vs_half']:.3g}" if v["n_right"] + v["n_left"] else "–",
-                            f"{v['mean_veer_m']:+.2f}" if v["n_right"] + v["n_left"] else "–"]
+                            f"{v['mean_veer_m']:+.2f}" if v["n_right"] + v["n_left"] else "–",
+                            f"{v.get('n_pred_right', '–')} / {v.get('n_pred_left', '–')}"]
                 else:
-                    row += ["–"] * 8
+                    row += ["–"] * 9
                 lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
 

@@ -10,7 +10,8 @@ Pipeline (rendering never slows the simulation):
    filter with the mean lag rate) unless the trajectory carries `thrust_w` itself, and
    R_wb = `observation.attitude(thrust, yaw)`.
 3. `RenderScene` is a separate render model: the scene with one mocap body per drone carrying the
-   `quadrotor.add_visual` geoms (the simulated drone bodies are hidden), goal markers, a checker floor and a sky.
+   `quadrotor.add_visual` geoms (the simulated drone bodies are hidden), goal markers (green discs on the floor
+   below the goals), a checker floor and a sky.
    Every frame sets the mocap poses, moving obstacles and state colours, then renders with `mujoco.Renderer`
    (offscreen: MUJOCO_GL=egl or osmesa; chosen automatically when there is no display).
 4. Overlays are drawn into the NumPy frame with PIL: short trails (in 3D), a red X over collided (frozen) drones,
@@ -29,7 +30,6 @@ if sys.platform.startswith("linux") and not os.environ.get("DISPLAY") and "mujoc
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless: EGL (Mesa llvmpipe on the CPU)
 
 import dataclasses
-import inspect
 import math
 import subprocess
 from typing import Any, Sequence
@@ -45,23 +45,26 @@ from tqdm.auto import tqdm
 from panodp_mjx import dynamics, observation, panorama, quadrotor, raycast
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.errors import PanoDPError, SceneError
-from panodp_mjx.world import GROUP_VISUAL, World, WorldInfo, drone_name, info_from_model
+from panodp_mjx.world import World, WorldInfo, drone_name, info_from_model
 
 STATE_FLYING, STATE_ARRIVED, STATE_COLLIDED = 0, 1, 2
 STATE_RGBA = np.array([[0.2, 0.45, 0.9, 1.0], [0.15, 0.75, 0.3, 1.0], [0.85, 0.15, 0.15, 1.0]])
 MARK_RGB = (235, 20, 20)  # collided-drone X
-GOAL_GROUP = 3  # goal markers (render model only)
+GOAL_GROUP = 3  # goal markers (render model only): translucent discs on the floor below every goal
+GOAL_MARK_Z_M = 0.02
 RENDER_PREFIX = "render_"
 MIN_DRONE_PX = 16.0  # auto drone scale: a drone is drawn at least this many pixels wide in the overhead view
 MAX_AUTO_SCALE = 6.0
-CHASE_DISTANCE_R = 14.0  # chase camera distance in drone radii
+CHASE_DISTANCE_R = 12.0  # chase camera distance in drone radii
 CHASE_ELEVATION_DEG = -18.0
 CHASE_YAW_SMOOTHING = 0.15  # exponential smoothing of the chase camera's heading per sample
 OVERHEAD_MARGIN_M = 3.0  # the overhead view frames the starts and goals plus this margin
 TILE_LABEL_PX = 14
 FLOOR_RGB = ([0.36, 0.38, 0.4], [0.31, 0.33, 0.35])  # checker floor of the render model
 FLOOR_CHECK_M = 2.0  # side of one floor check (m)
-QUALITY_SLICES, QUALITY_STACKS = 12, 6  # tessellation of round geoms in the render model (MuJoCo default 28, 16)
+QUALITY_SLICES, QUALITY_STACKS = 12, 6  # tessellation of round geoms in large render models (MuJoCo: 28, 16)
+COARSE_ABOVE_GEOMS = 1000
+SHADOW_SIZE = 2048  # shadow map (MuJoCo default 4096): software GL cost grows fast with it
 
 
 class RenderError(PanoDPError):
@@ -406,6 +409,12 @@ def compose(main: np.ndarray, tiles: Sequence[np.ndarray], width: int, height: i
 # Render model.
 
 
+def mocap_positions(info: WorldInfo, t: float) -> np.ndarray:
+    """(Nm, 3) positions of the moving obstacles at time t (s): centre + amp sin(2 pi f t + phase) (env.py)."""
+    mo = info.mocap_motion
+    return info.mocap_center + mo[:, :3] * np.sin(2 * np.pi * mo[:, 3] * t + mo[:, 4])[:, None]
+
+
 def _add_floor_and_sky(spec: mujoco.MjSpec) -> None:
     """Checker texture on the floor plane (if any) and a gradient skybox (render model only)."""
     spec.add_texture(name=f"{RENDER_PREFIX}sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
@@ -440,10 +449,15 @@ class RenderScene:
         spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
         spec.visual.headlight.diffuse = [0.3, 0.3, 0.3]
         spec.visual.map.zfar = max(float(spec.visual.map.zfar), 200.0)
-        # Software GL (llvmpipe) cost grows with triangles and samples: coarser capsules/cylinders, 2x MSAA.
-        spec.visual.quality.numslices = QUALITY_SLICES
-        spec.visual.quality.numstacks = QUALITY_STACKS
+        # Software GL (llvmpipe) cost grows with triangles and samples: large scenes get coarser round geoms.
+        if len(spec.geoms) > COARSE_ABOVE_GEOMS:
+            spec.visual.quality.numslices = QUALITY_SLICES
+            spec.visual.quality.numstacks = QUALITY_STACKS
         spec.visual.quality.offsamples = cfg.msaa
+        spec.visual.quality.shadowsize = SHADOW_SIZE
+        if cfg.view == "chase":  # close-ups of large scenes show shadow-map acne: no shadows
+            for light in spec.lights:
+                light.castshadow = False
         _add_floor_and_sky(spec)
         r = info.drone_radius
         for i in range(info.n_drones):
@@ -451,7 +465,8 @@ class RenderScene:
             body = spec.worldbody.add_body(name=name, pos=list(info.start_w[i]), mocap=True)
             quadrotor.add_visual(body, r, frusta=cfg.frusta, scale=drone_scale)
             spec.worldbody.add_geom(name=f"{RENDER_PREFIX}goal_{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                                    size=[max(0.5 * r * drone_scale, 0.1), 0.01, 0.0], pos=list(info.goal_w[i]),
+                                    size=[max(0.5 * r * drone_scale, 0.1), 0.01, 0.0],
+                                    pos=[float(info.goal_w[i, 0]), float(info.goal_w[i, 1]), GOAL_MARK_Z_M],
                                     rgba=[0.15, 0.75, 0.3, 0.35], group=GOAL_GROUP, contype=0, conaffinity=0)
         self.model = spec.compile()
         m = self.model
@@ -497,14 +512,14 @@ class RenderScene:
         d.mocap_pos[self.drone_mocap] = pos_w
         d.mocap_quat[self.drone_mocap] = quat
         if len(self.obstacle_mocap) and self.info.mocap_motion.shape[0]:
-            mo = self.info.mocap_motion
-            pos = self.info.mocap_center + mo[:, :3] * np.sin(2 * np.pi * mo[:, 3] * t + mo[:, 4])[:, None]
+            pos = mocap_positions(self.info, t)
             d.mocap_pos[self.obstacle_mocap[: len(pos)]] = pos
         m.geom_rgba[self.shell_geom] = STATE_RGBA[state][:, None, :]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_camlight(m, d)
 
-    def render(self, trails: np.ndarray | None = None, trail_state: np.ndarray | None = None) -> tuple[np.ndarray, CameraPose]:
+    def render(self, trails: np.ndarray | None = None,
+               trail_state: np.ndarray | None = None) -> tuple[np.ndarray, CameraPose]:
         """Renders the current state with `self.camera`; trails (N, L, 3) are drawn as fading lines."""
         rd = self.renderer
         rd.update_scene(self.data, camera=self.camera, scene_option=self.option)
@@ -600,10 +615,8 @@ class PanoramaProbe:
     def __call__(self, traj: Trajectory, k: int) -> np.ndarray:
         rot = traj.rot_wb[k, self.agents].astype(np.float32)
         mocap = self._mocap0.copy()
-        mo = self.info.mocap_motion
-        if self._nmocap and mo.shape[0]:
-            t = traj.t[k]
-            mocap[: mo.shape[0]] = self.info.mocap_center + mo[:, :3] * np.sin(2 * np.pi * mo[:, 3] * t + mo[:, 4])[:, None]
+        if self._nmocap and self.info.mocap_motion.shape[0]:
+            mocap[: self.info.mocap_motion.shape[0]] = mocap_positions(self.info, float(traj.t[k]))
         return np.asarray(self._run(jnp.asarray(traj.pos_w[k], jnp.float32), jnp.asarray(rot), jnp.asarray(mocap)))
 
 
@@ -773,17 +786,10 @@ def load_scene_world(path: str) -> World:
 
 def simulate(world: World, controller, seed: int, dyn: DynamicsConfig, ev: EvalConfig, gust=None,
              progress: bool = True):
-    """Runs the episode with eval.episode.run_episode(record=True); the gust field is passed when supported."""
+    """Runs the episode with eval.episode.run_episode(record=True), with the gust field if any."""
     from eval import episode
-    kwargs = {}
-    if gust is not None:
-        if "gust" in inspect.signature(episode.run_episode).parameters:
-            kwargs["gust"] = gust
-        else:
-            print("panodp render: warning: eval.episode.run_episode takes no `gust`; the bamboo wind is not applied",
-                  file=sys.stderr)
     return episode.run_episode(world, controller, seed=seed, dyn=dyn, ev=ev, record=True, progress=progress,
-                               desc=f"simulate {controller.name}", **kwargs)
+                               desc=f"simulate {controller.name}", gust=gust)
 
 
 def config_from_args(a) -> RenderConfig:

@@ -37,7 +37,7 @@ import numpy as np
 
 from panodp_mjx import scene as scene_lib
 from panodp_mjx import wind as wind_lib
-from panodp_mjx.config import BambooConfig, DynamicsConfig, SceneConfig
+from panodp_mjx.config import DynamicsConfig, SceneConfig
 from panodp_mjx.errors import SceneError
 from panodp_mjx.world import Obstacle, World, build_world
 
@@ -235,8 +235,10 @@ def leaf_obstacles(rng: np.random.Generator, stalks: dict, cfg: SceneConfig, anc
             out_h = np.array([math.cos(heading[i, j]), math.sin(heading[i, j]), 0.0])
             long_axis = math.cos(droop[i, j]) * out_h + np.array([0.0, 0.0, -math.sin(droop[i, j])])
             centre = attach + stalks["radius"][i] * out_h + half_len * long_axis
-            if len(anchors_xy) and np.min(np.linalg.norm(anchors_xy - centre[:2], axis=-1)) - half_len < b.clear_radius_m:
-                continue
+            if len(anchors_xy):
+                gap = np.min(np.linalg.norm(anchors_xy - centre[:2], axis=-1)) - half_len
+                if gap < b.clear_radius_m:
+                    continue
             q_yaw = np.array([math.cos(heading[i, j] / 2), 0.0, 0.0, math.sin(heading[i, j] / 2)])
             q_pitch = np.array([math.cos(droop[i, j] / 2), 0.0, math.sin(droop[i, j] / 2), 0.0])
             obstacles.append(Obstacle(type="box", pos=tuple(centre.tolist()), size=tuple(b.leaf_half_size_m),
@@ -300,4 +302,4 @@ def make_gust(cfg: SceneConfig, seed: int) -> wind_lib.WindField:
 
 
 __all__ = ["bamboo_forest", "make_gust", "drone_layout", "forest_box", "forest_obstacles", "stalk_count",
-           "sample_stalks", "BambooConfig"]
+           "sample_stalks"]

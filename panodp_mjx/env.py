@@ -59,6 +59,7 @@ class StepInfo:
     frozen: jax.Array
     arrived: jax.Array
     yaw: jax.Array
+    thrust_w: jax.Array  # lagged thrust acceleration (N, 3): with yaw it gives the attitude (rendering)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -256,7 +257,8 @@ def apply_action(env: Env, mx: mjx.Model, state: EnvState, accel_w: jax.Array, r
                         prev_accel_w=accel_w)
     goal_vel = observation.goal_command_w(pos0, state.goal_w, state.params.v_max)
     out = StepInfo(pos_w=pos, vel_w=vel, accel_cmd_w=accel_w, goal_vel_w=goal_vel, clear_drone=c_drone,
-                   clear_obstacle=c_obs, violation=violation, frozen=frozen, arrived=arrived, yaw=yaw)
+                   clear_obstacle=c_obs, violation=violation, frozen=frozen, arrived=arrived, yaw=yaw,
+                   thrust_w=dynamics.thrust_w(d, info))
     return new, out
 
 
@@ -270,14 +272,20 @@ def step(env: Env, mx: mjx.Model, controller: Controller, state: EnvState, carry
 
 
 def make_rollout(env: Env, controller: Controller, n_steps: int, record: bool = True) -> Callable:
-    """A jitted function (mx, state, carry, rng) -> (state, carry, StepInfo stacked over n_steps or None)."""
+    """A jitted function (mx, state, carry, rng, limit) -> (state, carry, StepInfo stacked over n_steps or None).
+
+    Steps at or beyond `limit` (a traced int: the episode length) leave state and carry unchanged, so one compiled
+    chunk length serves any episode length exactly.
+    """
 
     @jax.jit
-    def run(mx, state, carry, rng):
+    def run(mx, state, carry, rng, limit=jnp.iinfo(jnp.int32).max):
         def body(c, key):
             state, carry = c
-            state, carry, out = step(env, mx, controller, state, carry, key)
-            return (state, carry), (out if record else None)
+            new_state, new_carry, out = step(env, mx, controller, state, carry, key)
+            live = state.step < limit
+            keep = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(live, x, y), a, b)
+            return (keep(new_state, state), keep(new_carry, carry)), (out if record else None)
 
         keys = jax.random.split(rng, n_steps)
         (state, carry), outs = jax.lax.scan(body, (state, carry), keys)

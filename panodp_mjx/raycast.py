@@ -515,6 +515,15 @@ def tiled_camera_dirs_b(sensor: SensorConfig) -> np.ndarray:
     return np.ascontiguousarray(dirs.reshape(c * (h // th) * (w // tw), th * tw, 3))
 
 
+def tiled_camera_dirs_w(R_wb: jax.Array, sensor: SensorConfig) -> jax.Array:
+    """World-frame tiled pixel directions (N, C * tiles, th * tw, 3) for body-to-world rotations R_wb (N, 3, 3).
+
+    Elementwise rotation (no matmul: exact float32 on GPUs, where an einsum would run in TF32).
+    """
+    dirs_b = jnp.asarray(tiled_camera_dirs_b(sensor))  # (B, T, 3)
+    return _from_local(jax.lax.stop_gradient(R_wb).astype(dirs_b.dtype)[:, None, None], dirs_b[None])
+
+
 def untile_depth(tiled: jax.Array, sensor: SensorConfig) -> jax.Array:
     """(N, C * tiles, th * tw) -> (N, C, H0, W0), inverse of `tiled_camera_dirs_b`'s pixel order."""
     th, tw = sensor.cull_tile_hw
@@ -536,8 +545,7 @@ def sense_depth(geoms: SensedGeoms, mx: mjx.Model, d: mjx.Data, origin_w: jax.Ar
       R_wb: (N, 3, 3) body-to-world rotations.
       sensor: cameras, range and culling settings.
     """
-    dirs_b = jnp.asarray(tiled_camera_dirs_b(sensor))  # (B, T, 3)
-    dirs_w = _from_local(jax.lax.stop_gradient(R_wb).astype(dirs_b.dtype)[:, None, None], dirs_b[None])
+    dirs_w = tiled_camera_dirs_w(R_wb, sensor)
     depth = cast(geoms, mx, d, origin_w, dirs_w, sensor.d_max_m, sensor.max_candidates, sensor.drone_chunk,
                  cand_block=sensor.candidate_block)
     return untile_depth(depth, sensor)
@@ -574,6 +582,6 @@ def cast_dense_mjx(mx: mjx.Model, d: mjx.Data, origin_w: jax.Array, dirs_w: jax.
 
 __all__ = [
     "SensedGeoms", "TypeGroup", "bounding_radius", "bundle_cones", "select_candidates", "cast", "sense_depth",
-    "tiled_camera_dirs_b", "untile_depth",
+    "tiled_camera_dirs_b", "tiled_camera_dirs_w", "untile_depth",
     "cast_dense_mjx", "hit_plane", "hit_sphere", "hit_capsule", "hit_ellipsoid", "hit_box",
 ]

@@ -81,7 +81,7 @@ def random_dirs(rng, shape) -> np.ndarray:
 
 
 def mj_ray_depth(m, data, origins, dirs, bodies, geomgroup, d_max, clamp: bool = True) -> np.ndarray:
-    """Reference (N, ...) distances from mujoco.mj_ray with bodyexclude = bodies[n] (d_max where no hit)."""
+    """Reference (N, ...) distances from mujoco.mj_ray with bodyexclude = bodies[n]; no hit: inf, clamped to d_max."""
     flat = dirs.reshape(dirs.shape[0], -1, 3)
     out = np.full(flat.shape[:2], np.inf)
     gg = np.asarray(geomgroup, np.uint8)

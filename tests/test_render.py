@@ -110,6 +110,16 @@ def test_frame_samples_timing_hold_and_cut():
     np.testing.assert_array_equal(cut, [0, 1])
 
 
+def decode_video(path):
+    """(T, H, W, 3) uint8 frames of a video file (imageio-ffmpeg; mediapy.read_video passes -vsync, which
+    ffmpeg >= 7 no longer accepts)."""
+    import imageio_ffmpeg
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    w, h = meta["size"]
+    return np.stack([np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in reader])
+
+
 def _gl_backend():
     for backend in ("egl", "osmesa"):
         ok, why = render.gl_backend_available(backend)
@@ -118,6 +128,7 @@ def _gl_backend():
     return None, why
 
 
+@pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # subprocess = fork + exec: safe
 def test_small_render_decodes_back(tmp_path):
     backend, why = _gl_backend()
     if backend is None:
@@ -129,10 +140,7 @@ def test_small_render_decodes_back(tmp_path):
            "--pano-agents", "0", "--out", str(out)]
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
-    import imageio_ffmpeg
-    import mediapy
-    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-    video = mediapy.read_video(str(out))
+    video = decode_video(out)
     assert video.shape == (10, 120, 160, 3)
     assert video.std() > 10 and len(np.unique(video[0].reshape(-1, 3), axis=0)) > 50  # not blank
     assert not np.array_equal(video[0][:40], video[-1][:40])  # the HUD clock (and drones) change

@@ -216,3 +216,23 @@ def test_single_drone_layouts_split_worlds():
     np.testing.assert_array_equal(np.asarray(one.body_pos[9, 0]), np.asarray(tw.body_pos[1, 1]))
     np.testing.assert_array_equal(np.asarray(one.obstacle_pos[9]), np.asarray(tw.obstacle_pos[1]))
     assert float(one.max_speed[9]) == float(tw.max_speed[1])
+    m = occlusion.mirror_y(tw, np.array([True, False, True]))
+    np.testing.assert_allclose(np.asarray(m.body_pos[0, :, 1]), -np.asarray(tw.body_pos[0, :, 1]))
+    np.testing.assert_allclose(np.asarray(m.obstacle_pos[2, :, 1]), -np.asarray(tw.obstacle_pos[2, :, 1]))
+    np.testing.assert_array_equal(np.asarray(m.goal_w[1]), np.asarray(tw.goal_w[1]))
+    np.testing.assert_array_equal(np.asarray(m.body_pos[0, :, [0, 2]]), np.asarray(tw.body_pos[0, :, [0, 2]]))
+
+
+def test_occlusion_report_and_plot(tmp_path):
+    veer = occlusion.veer_summary([occlusion.head_on_encounters(*_head_on(+0.5)),
+                                   occlusion.head_on_encounters(*_head_on(-0.5))])
+    r = lambda sr, v=None: {"sr_mean": sr, "sr_std": 0.01, "arrival_mean": 0.5, **({"veer": v} if v else {})}
+    summary = {"config": {"seeds": 2, "n_drones": 16, "drones_per_world": 8, "horizon": 45}, "device": "cpu",
+               "date": "2026-12-14", "skipped": {"dpd": "no policy"},
+               "results": {"panodp": {"multi": {"none": r(0.9, veer), "right": r(0.7, veer)},
+                                      "single": {"none": r(0.95), "right": r(0.94)}}}}
+    md = occlusion.render_markdown(summary)
+    assert "| multi | right | 70.0 ± 1.0 | -20.0 |" in md and "`dpd` not run" in md
+    assert "0.50 [" in md  # one right, one left pass
+    path = occlusion.plot(summary, str(tmp_path / "occ.png"))
+    assert os.path.getsize(path) > 1000

@@ -48,8 +48,8 @@ class CBFAF:
     k_a: acceleration-field tracking gain (1/s). Others as D-CBF.
     """
 
-    alpha1: float = 2.0
-    alpha2: float = 2.0
+    alpha1: float = 3.0
+    alpha2: float = 3.0
     p_omega: float = 10.0
     alpha_v: float = 2.0
     margin: float = 0.1

@@ -138,9 +138,26 @@ def clip_norm(x: jax.Array, max_norm, eps: float = 1e-9) -> jax.Array:
     return x * jnp.minimum(1.0, max_norm / jnp.maximum(nrm, eps))
 
 
+FLOOR_MARGIN = 0.3  # m kept between a drone's proxy sphere and the floor by `floor_guard`
+FLOOR_ALPHA = 2.0  # 1/s, class-K rates of the floor barrier
+
+
+def floor_guard(a_net: jax.Array, obs: Observation, margin: float = FLOOR_MARGIN,
+                alpha: float = FLOOR_ALPHA) -> jax.Array:
+    """Shared floor barrier of every planner (the floor is not in ObstacleState).
+
+    Second-order CBF on h = z - r - margin: a_z >= -2 alpha v_z - alpha^2 h, the one-row closed form (a_z is
+    raised just enough). Every planner's paper assumes free 3D space or a ground plane it never approaches.
+    """
+    h = obs.pos_w[:, 2] - obs.radius - margin
+    bound = -2.0 * alpha * obs.vel_w[:, 2] - alpha**2 * h
+    return a_net.at[:, 2].set(jnp.maximum(a_net[:, 2], bound))
+
+
 def command(a_net: jax.Array, obs: Observation, a_max: float = A_MAX, drag: float = DRAG) -> jax.Array:
-    """Net acceleration -> commanded acceleration: drag feed-forward, |a| <= a_max, 0 for inactive drones."""
-    a = a_net + drag * obs.vel_w
+    """Net acceleration -> commanded acceleration: floor guard, drag feed-forward, |a| <= a_max, 0 for inactive
+    drones."""
+    a = floor_guard(a_net, obs) + drag * obs.vel_w
     a = clip_norm(jnp.nan_to_num(a), a_max)
     return jnp.where(obs.active[:, None], a, 0.0)
 

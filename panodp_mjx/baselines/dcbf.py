@@ -46,8 +46,9 @@ def hocbf_filter_rows(obs: Observation, nb: C.Neighbours, ob: C.Obstacles, alpha
 class DCBF:
     """D-CBF parameters (values and reasons in docs/BASELINES.md).
 
-    alpha1, alpha2: HOCBF class-K rates (1/s); 2/s each (GCBF+ test value) starts braking for a head-on closing
-      speed of 6.5 m/s about 6 m out and needs < a_max to stop.
+    alpha1, alpha2: HOCBF class-K rates (1/s); 3/s each: a 3 m/s head-on still stops with < a_max; 2/s (the
+      GCBF+ test value) slowed crowds early and jammed them (more infeasible QPs and collisions in circle swaps,
+      docs/BASELINES.md).
     alpha_v: rate of the speed CBF h_v = v_max^2 - |v|^2.
     margin: added to r_i + r_j inside h (m); absorbs the 1/12 s thrust lag and the 1/15 s zero-order hold that
       the continuous-time CBF condition ignores.
@@ -56,8 +57,8 @@ class DCBF:
     k_neighbours, k_obstacles, r_sense: neighbour / obstacle slots within r_s = 24 m.
     """
 
-    alpha1: float = 2.0
-    alpha2: float = 2.0
+    alpha1: float = 3.0
+    alpha2: float = 3.0
     alpha_v: float = 2.0
     margin: float = 0.1
     share: float = 0.5

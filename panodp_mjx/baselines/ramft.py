@@ -15,7 +15,10 @@ phi_beta(z) = rho_h(z / d_beta)(sigma1(z - d_beta) - 1); the beta-agent of spher
 surface point ph = mu p_i + (1 - mu) c, mu = (R + r_i)/|p_i - c|, moving with vh = mu (I - e e^T) v_i (+ the
 sphere's own velocity). The gamma term is Olfati-Saber's -c1g sigma1(p - g) - c2g v with c1g = c_g v_max,
 c2g = c_g, so the drone cruises at its own v_max; the sum is then clipped to a_max.
-The "resilient" part of RAMFT (tolerating faulty neighbours) has no counterpart here (no faulty agents).
+One addition to Olfati-Saber (documented): the separation of a pair grows with its closing speed,
+d_ij = d + t_headway max(0, closing speed) (r_ij = r_ratio d_ij; likewise d'_io for a sphere), because no fixed d
+both avoided a 3 m/s head-on and avoided stalling at 2 m/s. The "resilient" part of RAMFT (tolerating faulty
+neighbours) has no counterpart here (no faulty agents).
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ class RAMFT:
     d_obstacle: beta-interaction range d' from the sphere surface (m). eps: sigma-norm parameter.
     a, b: phi's gains (a = b: symmetric lattice force). h_alpha, h_beta: bump-function plateaus.
     c1_alpha, c1_beta: position gains; c2 = 2 sqrt(c1) (critical damping); c_gamma: goal gain (1/s).
+    t_headway: speed-adaptive part of d and d' (s).
     """
 
     k_topo: int = 7

@@ -1,0 +1,20 @@
+# Reduced PanoDP run that fits two CPU cores (the fallback when no GPU time is available): B = 32 (4 worlds x 8),
+# T = 64, four 32 x 32 cameras stitched into the same 48 x 256 panorama -> the same 12 x 64 policy input as the
+# full config, so the resulting policy runs unchanged with 64 x 64 cameras.
+name: panodp_cpu
+variant: panodp
+batch_drones: 32
+drones_per_world: 8
+horizon: 64
+iters: 20000
+lr: 0.001
+lr_final: 0.00001
+grad_decay: 0.4
+grad_clip: 1.0
+max_obstacles: 32
+log_every: 5
+checkpoint_minutes: 5
+sensor:
+  width: 32
+  height: 32
+  max_candidates: 32
