@@ -592,7 +592,6 @@ class PanoramaProbe:
         d0 = dynamics.init_data(mx, info, DynamicsConfig())
         geoms = raycast.SensedGeoms.from_model(model, info, sensor)
         stitcher = panorama.Stitcher.create(sensor, pano)
-        dirs_b = jnp.asarray(raycast.tiled_camera_dirs_b(sensor))
         start = jnp.asarray(model.body_pos[info.drone_body], jnp.float32)
         qadr = info.qpos_adr
         sel = jnp.asarray(self.agents)
@@ -603,7 +602,7 @@ class PanoramaProbe:
             if model.nmocap:
                 d = d.replace(mocap_pos=mocap_pos)
             d = mjx.kinematics(mx, d)
-            dirs_w = jnp.einsum("nij,btj->nbti", rot_sel, dirs_b)
+            dirs_w = raycast.tiled_camera_dirs_w(rot_sel, sensor)  # exact float32 (an einsum is TF32 on GPUs)
             depth = raycast.cast(geoms, mx, d, pos_w[sel], dirs_w, sensor.d_max_m, sensor.max_candidates,
                                  sensor.drone_chunk, self_index=sel, cand_block=sensor.candidate_block)
             return panorama.stitch(stitcher, raycast.untile_depth(depth, sensor))

@@ -80,6 +80,10 @@ def cmd_eval(a) -> int:
     from eval import episode
     from panodp_mjx.config import EvalConfig
     kwargs = {"checkpoint": a.checkpoint} if a.checkpoint else {}
+    if a.camera_width:
+        if a.controller not in ("panodp", "dpd"):
+            raise PanoDPError(f"--camera-width applies to the learned controllers (panodp, dpd), not {a.controller!r}")
+        kwargs["camera_width"] = a.camera_width
     ev = EvalConfig(episode_s=a.episode_s)
     result = episode.evaluate(a.controller, n_agents=a.agents, density=a.density, speed=a.speed, maps=a.maps,
                               seed=a.seed, layout=a.layout, obstacles_xml=a.obstacles, controller_kwargs=kwargs,
@@ -134,6 +138,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--maps", type=_positive_int("--maps"), default=3)
     s.add_argument("--episode-s", type=float, default=None, help="episode length (s); default 1.6 * 2R / v_min")
     s.add_argument("--checkpoint", default=None, help="policy checkpoint (panodp/dpd); default: shipped")
+    s.add_argument("--camera-width", type=_positive_int("--camera-width"), default=None,
+                   help="learned controllers: camera width in pixels (default: the policy's, 64); smaller is faster")
     s.add_argument("--json", default=None, help="write results JSON here")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(fn=cmd_eval)

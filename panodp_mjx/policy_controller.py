@@ -54,13 +54,22 @@ def load(checkpoint_dir: str, name: str | None = None) -> PolicyController:
                             checkpoint_dir=checkpoint_dir)
 
 
+def with_camera_width(ctrl: PolicyController, width: int) -> PolicyController:
+    """The same policy sensing with cameras `width` pixels wide (aspect kept). The stitched panorama and the policy
+    input keep their size, so this trades depth detail for speed (e.g. on the CPU)."""
+    s = ctrl.sensor
+    height = max(1, round(s.height * width / s.width))
+    return dataclasses.replace(ctrl, sensor=dataclasses.replace(s, width=width, height=height))
+
+
 def _factory(variant: str):
-    def make(checkpoint: str | None = None) -> PolicyController:
+    def make(checkpoint: str | None = None, camera_width: int | None = None) -> PolicyController:
         path = checkpoint or shipped_policy_dir(variant)
         if not os.path.isdir(path):
             raise ConfigError(f"--checkpoint: {path} does not exist (no shipped {variant} policy; train one with "
                               f"`panodp train --config {variant}` and pass --checkpoint RUN/policy)")
-        return load(path, name=variant)
+        ctrl = load(path, name=variant)
+        return with_camera_width(ctrl, camera_width) if camera_width else ctrl
     return make
 
 
