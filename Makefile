@@ -3,7 +3,10 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-DEMO_CONTROLLER ?= $(shell test -f assets/policies/panodp/meta.json && echo panodp || echo goal)
+# The shipped PanoDP policy if present (with 32-px cameras so N = 64 fits in ~3 min on two CPU cores; the stitched
+# panorama and policy input keep their size), else the goal-seeking reference controller.
+DEMO_ARGS ?= $(shell test -f assets/policies/panodp/meta.json && echo "--controller panodp --camera-width 32" \
+	|| echo "--controller goal")
 
 .PHONY: demo test install clean-venv
 
@@ -17,7 +20,7 @@ install: $(STAMP)
 
 # Circle-swap, N = 64, one map, on the CPU: prints the metrics table.
 demo: $(STAMP)
-	JAX_PLATFORMS=$${JAX_PLATFORMS:-cpu} $(BIN)/panodp eval --controller $(DEMO_CONTROLLER) --agents 64 \
+	JAX_PLATFORMS=$${JAX_PLATFORMS:-cpu} $(BIN)/panodp eval $(DEMO_ARGS) --agents 64 \
 		--density 1.0 --speed 2.0 --maps 1 --seed 0 --json out/demo.json
 
 test: $(STAMP)

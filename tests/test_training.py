@@ -133,3 +133,16 @@ def test_two_device_step_equals_one_device_step():
     np.testing.assert_allclose(one["loss"], two["loss"], rtol=1e-5)
     for a, b in zip(one["params"], two["params"]):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+def test_non_finite_step_is_skipped_and_counted(tiny_run):
+    tc, _, _, _, tr = tiny_run
+    ts = tr.init_state()
+    leaves, treedef = jax.tree_util.tree_flatten(ts.params)
+    poisoned = [leaves[0].at[(0,) * leaves[0].ndim].set(np.nan)] + leaves[1:]
+    ts = ts.replace(params=jax.tree_util.tree_unflatten(treedef, poisoned))
+    before = [np.asarray(x) for x in jax.tree_util.tree_leaves(ts.params)]
+    ts2, log = tr.step(ts)
+    assert not bool(log["finite"]) and int(ts2.skipped) == 1 and int(ts2.step) == 1
+    for x, y in zip(before, jax.tree_util.tree_leaves(ts2.params)):
+        np.testing.assert_array_equal(x, np.asarray(y))  # update not applied (NaN stays where it was)
