@@ -26,7 +26,7 @@ from panodp_mjx.controllers.base import Observation
 
 
 @dataclasses.dataclass(frozen=True)
-class APF:
+class APF(C.Planner):
     """APF parameters (values and reasons in docs/BASELINES.md).
 
     k_att: attraction gain (1/s^2); d_star: switch to the conic well (m); k_d: damping (1/s). Cruise speed
@@ -43,15 +43,7 @@ class APF:
     rho_min: float = 0.05
     k_neighbours: int = C.K_NEIGHBOURS
     k_obstacles: int = C.K_OBSTACLES
-    r_sense: float = C.R_SENSE
-    a_max: float = C.A_MAX
-    drag: float = C.DRAG
     name: str = "apf"
-    needs_panorama: bool = False
-    privileged: bool = True
-
-    def init(self, n_drones: int, rng: jax.Array):
-        return ()
 
     def _rep(self, dp, dist, surf, valid):
         rho = jnp.maximum(surf, self.rho_min)

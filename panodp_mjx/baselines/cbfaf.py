@@ -40,7 +40,7 @@ def acceleration_field(obs: Observation, k_a: float) -> jax.Array:
 
 
 @dataclasses.dataclass(frozen=True)
-class CBFAF:
+class CBFAF(C.Planner):
     """CBF-AF parameters (values and reasons in docs/BASELINES.md).
 
     alpha1, alpha2: nominal HOCBF rates (1/s), as D-CBF. p_omega: cost of moving a decay multiplier omega_k away
@@ -58,15 +58,7 @@ class CBFAF:
     qp_iters: int = 10
     k_neighbours: int = C.K_NEIGHBOURS
     k_obstacles: int = C.K_OBSTACLES
-    r_sense: float = C.R_SENSE
-    a_max: float = C.A_MAX
-    drag: float = C.DRAG
     name: str = "cbfaf"
-    needs_panorama: bool = False
-    privileged: bool = True
-
-    def init(self, n_drones: int, rng: jax.Array):
-        return ()
 
     def act(self, carry, obs: Observation, rng: jax.Array):
         nb = C.neighbours(obs, self.k_neighbours, self.r_sense)

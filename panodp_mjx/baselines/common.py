@@ -14,6 +14,7 @@ world axis. Conventions used by every planner:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple
 
@@ -136,6 +137,21 @@ def clip_norm(x: jax.Array, max_norm, eps: float = 1e-9) -> jax.Array:
     nrm = jnp.linalg.norm(x, axis=-1, keepdims=True)
     max_norm = jnp.asarray(max_norm)[..., None] if jnp.ndim(max_norm) else max_norm
     return x * jnp.minimum(1.0, max_norm / jnp.maximum(nrm, eps))
+
+
+@dataclasses.dataclass(frozen=True)
+class Planner:
+    """What every privileged planner shares: sensing radius r_s, the env's |a| limit and drag feed-forward, the
+    controller flags, and a stateless `init` (planners with recurrent state override it)."""
+
+    r_sense: float = R_SENSE
+    a_max: float = A_MAX
+    drag: float = DRAG
+    needs_panorama: bool = False
+    privileged: bool = True
+
+    def init(self, n_drones: int, rng: jax.Array):
+        return ()
 
 
 FLOOR_MARGIN = 0.3  # m kept between a drone's proxy sphere and the floor by `floor_guard`

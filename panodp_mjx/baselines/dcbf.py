@@ -43,7 +43,7 @@ def hocbf_filter_rows(obs: Observation, nb: C.Neighbours, ob: C.Obstacles, alpha
 
 
 @dataclasses.dataclass(frozen=True)
-class DCBF:
+class DCBF(C.Planner):
     """D-CBF parameters (values and reasons in docs/BASELINES.md).
 
     alpha1, alpha2: HOCBF class-K rates (1/s); 3/s each: a 3 m/s head-on still stops with < a_max; 2/s (the
@@ -67,15 +67,7 @@ class DCBF:
     qp_iters: int = 10
     k_neighbours: int = C.K_NEIGHBOURS
     k_obstacles: int = C.K_OBSTACLES
-    r_sense: float = C.R_SENSE
-    a_max: float = C.A_MAX
-    drag: float = C.DRAG
     name: str = "dcbf"
-    needs_panorama: bool = False
-    privileged: bool = True
-
-    def init(self, n_drones: int, rng: jax.Array):
-        return ()
 
     def act(self, carry, obs: Observation, rng: jax.Array):
         nb = C.neighbours(obs, self.k_neighbours, self.r_sense)

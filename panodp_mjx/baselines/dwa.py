@@ -26,7 +26,7 @@ from panodp_mjx.controllers.base import Observation
 
 
 @dataclasses.dataclass(frozen=True)
-class DWA:
+class DWA(C.Planner):
     """DWA parameters (values and reasons in docs/BASELINES.md).
 
     v_ref: fixed internal cruise / speed limit (m/s). n_dirs, magnitudes: candidate set (1 + n_dirs * len(m)).
@@ -48,15 +48,7 @@ class DWA:
     c_max: float = 2.0
     k_neighbours: int = 8
     k_obstacles: int = 8
-    r_sense: float = C.R_SENSE
-    a_max: float = C.A_MAX
-    drag: float = C.DRAG
     name: str = "dwa"
-    needs_panorama: bool = False
-    privileged: bool = True
-
-    def init(self, n_drones: int, rng: jax.Array):
-        return ()
 
     def candidates(self) -> jax.Array:
         d = C.fibonacci_sphere(self.n_dirs)

@@ -30,7 +30,7 @@ from panodp_mjx.controllers.base import Observation
 
 
 @dataclasses.dataclass(frozen=True)
-class HILCBF:
+class HILCBF(C.Planner):
     """HIL-CBF parameters (values and reasons in docs/BASELINES.md).
 
     barrier: "braking" (default) = collective barrier over the braking-aware pairwise barriers
@@ -60,13 +60,8 @@ class HILCBF:
     margin: float = 0.1
     k_v: float = 2.0
     k_obstacles: int = C.K_OBSTACLES
-    r_sense: float = C.R_SENSE
     ctrl_dt: float = C.CTRL_DT
-    a_max: float = C.A_MAX
-    drag: float = C.DRAG
     name: str = "hilcbf"
-    needs_panorama: bool = False
-    privileged: bool = True
 
     def __post_init__(self):
         if self.barrier not in ("braking", "hocbf"):

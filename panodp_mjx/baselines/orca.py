@@ -202,7 +202,7 @@ def orca_planes(rel_pos, rel_vel, comb_r, tau, dt, v_i, resp):
 
 
 @dataclasses.dataclass(frozen=True)
-class ORCA:
+class ORCA(C.Planner):
     """ORCA parameters (values and reasons in docs/BASELINES.md).
 
     tau, tau_obs: time horizons for drones / spheres (s). margin: added to the combined radius (m).
@@ -216,16 +216,8 @@ class ORCA:
     k_track: float = 6.0
     k_neighbours: int = 10
     k_obstacles: int = 8
-    r_sense: float = C.R_SENSE
     ctrl_dt: float = C.CTRL_DT
-    a_max: float = C.A_MAX
-    drag: float = C.DRAG
     name: str = "orca"
-    needs_panorama: bool = False
-    privileged: bool = True
-
-    def init(self, n_drones: int, rng: jax.Array):
-        return ()
 
     def planes(self, obs: Observation):
         nb = C.neighbours(obs, self.k_neighbours, self.r_sense)

@@ -42,7 +42,7 @@ def _sigma1(z):
 
 
 @dataclasses.dataclass(frozen=True)
-class RAMFT:
+class RAMFT(C.Planner):
     """RAMFT parameters (values and reasons in docs/BASELINES.md).
 
     k_topo: topological neighbours. d_lattice: desired inter-drone distance d (m); r_ratio: r = r_ratio d.
@@ -66,15 +66,7 @@ class RAMFT:
     c_gamma: float = 2.0
     t_headway: float = 0.3
     k_obstacles: int = C.K_OBSTACLES
-    r_sense: float = C.R_SENSE
-    a_max: float = C.A_MAX
-    drag: float = C.DRAG
     name: str = "ramft"
-    needs_panorama: bool = False
-    privileged: bool = True
-
-    def init(self, n_drones: int, rng: jax.Array):
-        return ()
 
     def act(self, carry, obs: Observation, rng: jax.Array):
         eps = self.eps
