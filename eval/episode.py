@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import time
@@ -52,6 +53,85 @@ def controller_sensor(controller: Controller) -> SensorConfig | None:
     return getattr(controller, "sensor", None) or SensorConfig()
 
 
+def env_fingerprint(env: env_lib.Env) -> str:
+    """A digest of everything an `Env` bakes into a compiled rollout.
+
+    Obstacle poses and sizes live in the mjx.Model (a traced argument), not in the Env, so the maps of one
+    circle-swap configuration (same N, same obstacle count and types) share a fingerprint; so do different fixed
+    speeds (the speed enters through the sampled drone parameters, also traced). `speed_mps` and `episode_s` are
+    read on the host only and are left out. An Env with a gust field never matches another.
+    """
+    h = hashlib.sha1()
+    for f in dataclasses.fields(env.info):
+        v = np.asarray(getattr(env.info, f.name))
+        h.update(f"{f.name}{v.dtype}{v.shape}".encode())
+        h.update(v.tobytes())
+    ev = dataclasses.replace(env.eval_cfg, speed_mps=None, episode_s=None)
+    h.update(repr((env.dyn, env.sensor, env.pano, ev, env.obstacles, env.failed_cams, env.freeze_on_collision,
+                   env.noise)).encode())
+    if env.sensed is not None:
+        h.update(repr(env.sensed._key()).encode())
+    if env.gust is not None:
+        h.update(f"gust{id(env.gust)}".encode())
+    return h.hexdigest()
+
+
+class RolloutCache:
+    """Controllers and compiled rollouts kept across episodes (the maps and speeds of one configuration).
+
+    Without it every episode builds its controller and traces and compiles its rollout afresh; with it, episodes
+    whose Env has the same `env_fingerprint` (and the same controller object, chunk length and record flag) reuse
+    one compiled function. Pass one instance to `evaluate` / `run_episode` calls that should share work.
+    """
+
+    def __init__(self):
+        self._controllers: dict = {}
+        self._rollouts: dict = {}
+        self.compiles = 0  # rollouts built (each is traced and compiled once)
+
+    def controller(self, name: str, kwargs: dict | None = None) -> Controller:
+        key = (name, json.dumps(kwargs or {}, sort_keys=True, default=str))
+        if key not in self._controllers:
+            self._controllers[key] = make(name, **(kwargs or {}))
+        return self._controllers[key]
+
+    def rollout(self, env: env_lib.Env, controller: Controller, chunk: int, record: bool,
+                batched: bool = False) -> Callable:
+        """env_lib.make_rollout(...), or with batched=True its jit(vmap(...)) over a leading map axis."""
+        key = (env_fingerprint(env), id(controller), chunk, record, batched)
+        hit = self._rollouts.get(key)
+        if hit is not None and hit[0] is controller:  # the controller is kept alive in the entry: ids stay unique
+            return hit[1]
+        run = env_lib.make_rollout(env, controller, chunk, record=record)
+        if batched:
+            run = jax.jit(jax.vmap(run))
+        self._rollouts[key] = (controller, run)
+        self.compiles += 1
+        return run
+
+
+def _make_env(world, controller, dyn, ev, pano, failed_cams, gust) -> env_lib.Env:
+    pano = pano or getattr(controller, "pano", None) or PanoramaConfig()
+    return env_lib.Env.create(world, dyn=dyn, sensor=controller_sensor(controller), pano=pano, eval_cfg=ev,
+                              failed_cams=tuple(failed_cams), gust=gust)
+
+
+def _episode_start(env, world, controller, seed, dyn, ev):
+    """(episode model, initial state, controller carry, rollout key) of episode `seed`."""
+    k_par, k_reset, k_ctrl, k_run = jax.random.split(jax.random.PRNGKey(seed), 4)
+    params = dynamics.sample_params(k_par, dyn, env.n, v_max=ev.speed_mps)
+    mx = env_lib.episode_model(env, env_lib.shareable_model(mjx.put_model(world.model)), params)
+    state = env_lib.reset(env, mx, k_reset, params)
+    return mx, state, controller.init(env.n, k_ctrl), k_run
+
+
+def _finalize(state, total: int, dyn: DynamicsConfig) -> dict:
+    # Steps past `total` are no-ops inside the rollout. After an early stop (every drone arrived or frozen, static
+    # obstacles) nothing can change any more, so the metrics use the nominal episode length for every method.
+    m = metrics.MetricAccumulator.finalize(state.acc, total * dyn.ctrl_dt)
+    return {k: float(v) for k, v in m.items()}
+
+
 def run_episode(
     world: World,
     controller: Controller,
@@ -65,6 +145,7 @@ def run_episode(
     progress: bool = True,
     desc: str = "",
     gust: Any = None,
+    cache: RolloutCache | None = None,
 ) -> EpisodeResult:
     """Runs one episode of `world` under `controller` in jitted chunks of `chunk` control steps.
 
@@ -77,18 +158,13 @@ def run_episode(
       pano: panorama config (default: the controller's own, else PanoramaConfig()). failed_cams: camera indices replaced by max range before stitching.
       chunk: control steps per jitted call (progress granularity). record: keep the per-step StepInfo.
       gust: optional spatio-temporal wind field (Env.create's `gust`), e.g. bamboo.make_gust.
+      cache: reuse the compiled rollout of an earlier episode with the same static Env (see RolloutCache).
     """
-    pano = pano or getattr(controller, "pano", None) or PanoramaConfig()
-    env = env_lib.Env.create(world, dyn=dyn, sensor=controller_sensor(controller), pano=pano, eval_cfg=ev,
-                             failed_cams=tuple(failed_cams), gust=gust)
-    rng = jax.random.PRNGKey(seed)
-    k_par, k_reset, k_ctrl, k_run = jax.random.split(rng, 4)
-    params = dynamics.sample_params(k_par, dyn, env.n, v_max=ev.speed_mps)
-    mx = env_lib.episode_model(env, mjx.put_model(world.model), params)
-    state = env_lib.reset(env, mx, k_reset, params)
-    carry = controller.init(env.n, k_ctrl)
+    env = _make_env(world, controller, dyn, ev, pano, failed_cams, gust)
+    mx, state, carry, k_run = _episode_start(env, world, controller, seed, dyn, ev)
     total = episode_steps(world, dyn, ev)
-    run = env_lib.make_rollout(env, controller, chunk, record=record)
+    run = (cache.rollout(env, controller, chunk, record) if cache is not None
+           else env_lib.make_rollout(env, controller, chunk, record=record))
     moving = world.info.mocap_motion.shape[0] > 0
     outs, done, t0 = [], 0, time.perf_counter()
     bar = tqdm(total=total, desc=desc or controller.name, unit="step", disable=not progress, leave=False)
@@ -106,13 +182,71 @@ def run_episode(
         if finished and not moving:
             break
     bar.close()
-    # Steps past `total` are no-ops inside the rollout. After an early stop (every drone arrived or frozen, static
-    # obstacles) nothing can change any more, so the metrics use the nominal episode length for every method.
-    episode_s = total * dyn.ctrl_dt
-    m = metrics.MetricAccumulator.finalize(state.acc, episode_s)
-    m = {k: float(v) for k, v in m.items()}
+    m = _finalize(state, total, dyn)
     traj = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *outs) if record and outs else None
     return EpisodeResult(metrics=m, wall_s=time.perf_counter() - t0, steps=int(state.step), trajectory=traj)
+
+
+def run_episodes(
+    worlds: Sequence[World],
+    controller: Controller,
+    seeds: Sequence[int],
+    dyn: DynamicsConfig = DynamicsConfig(),
+    ev: EvalConfig = EvalConfig(),
+    pano: PanoramaConfig | None = None,
+    failed_cams: Sequence[int] = (),
+    chunk: int = 64,
+    progress: bool = True,
+    desc: str = "",
+    cache: RolloutCache | None = None,
+) -> list[EpisodeResult]:
+    """Runs episode `seeds[b]` of `worlds[b]` for every b in one vmapped rollout (maps of one configuration).
+
+    Same episodes as `run_episode` with the same seeds (same keys, same per-chunk early stop: a map whose drones
+    have all arrived or frozen gets its step limit set to its current step, so later chunks leave it unchanged),
+    but the B maps advance together, which on a GPU costs about what one map costs. Every world must have the same
+    `env_fingerprint` (same N, obstacle count and types, static obstacles): raises ValueError otherwise.
+    Not recorded (use `run_episode(record=True)` for rendering). Each result's wall_s is the batch's wall time / B.
+    """
+    if len(worlds) != len(seeds) or not worlds:
+        raise ValueError(f"run_episodes: need one seed per world, got {len(worlds)} worlds and {len(seeds)} seeds")
+    envs = [_make_env(w, controller, dyn, ev, pano, failed_cams, None) for w in worlds]
+    if len({env_fingerprint(e) for e in envs}) != 1:
+        raise ValueError("run_episodes: the worlds differ in static content (drone count, obstacle count or types, "
+                         "moving obstacles); run them with run_episode")
+    if any(w.info.mocap_motion.shape[0] for w in worlds):
+        raise ValueError("run_episodes: moving obstacles are not batched; use run_episode")
+    env = envs[0]
+    starts = [_episode_start(env, w, controller, s, dyn, ev) for w, s in zip(worlds, seeds)]
+    stack = lambda *x: jnp.stack(x)
+    mx, state, carry, k_run = (jax.tree_util.tree_map(stack, *part) for part in zip(*starts))
+    totals = np.asarray([episode_steps(w, dyn, ev) for w in worlds], np.int32)
+    limit = jnp.asarray(totals)
+    run = (cache.rollout(env, controller, chunk, False, batched=True) if cache is not None
+           else jax.jit(jax.vmap(env_lib.make_rollout(env, controller, chunk, record=False))))
+    split = jax.vmap(jax.random.split)
+    done, t0 = 0, time.perf_counter()
+    bar = tqdm(total=int(totals.max()), desc=desc or controller.name, unit="step", disable=not progress, leave=False)
+    while done < int(totals.max()):
+        keys = split(k_run)
+        k_run, key = keys[:, 0], keys[:, 1]
+        state, carry, _ = run(mx, state, carry, key, limit)
+        n = min(chunk, int(totals.max()) - done)
+        done += n
+        bar.update(n)
+        finished = np.asarray(jnp.all(state.arrived | state.frozen | ~state.active, axis=-1))
+        limit = jnp.where(jnp.asarray(finished), jnp.minimum(limit, state.step), limit)
+        bar.set_postfix(sr=f"{1.0 - float(jnp.mean(state.acc.ever_violated)):.2f}",
+                        arrived=f"{float(jnp.mean(state.arrived)):.2f}")
+        if finished.all() or bool(jnp.all(state.step >= limit)):
+            break
+    bar.close()
+    wall = (time.perf_counter() - t0) / len(worlds)
+    out = []
+    for b in range(len(worlds)):
+        sb = jax.tree_util.tree_map(lambda x: x[b], state)
+        out.append(EpisodeResult(metrics=_finalize(sb, int(totals[b]), dyn), wall_s=wall, steps=int(sb.step)))
+    return out
 
 
 def evaluate(
@@ -131,29 +265,50 @@ def evaluate(
     dynamic_fraction: float = 0.0,
     progress: bool = True,
     world_fn: Callable[[SceneConfig], World] | None = None,
+    cache: RolloutCache | None = None,
+    batch_maps: bool = True,
 ) -> dict:
     """Evaluates a controller on `maps` independently generated maps (map m uses scene seed seed + m).
+
+    The maps share one controller. When their static Env matches (the circle-swap maps of one configuration do)
+    and batch_maps is set, they run together in one vmapped rollout (`run_episodes`; each map's wall_s is then the
+    batch's wall time / maps); otherwise one after the other, sharing one compile where possible. Pass `cache` to
+    share controllers and compiles with other calls too (e.g. other speeds).
 
     Returns {"maps": [per-map metrics], "mean": {...}, "std": {...}, "config": {...}}.
     """
     from panodp_mjx import scene as scene_lib
 
-    controller = make(controller_name, **(controller_kwargs or {}))
+    cache = cache if cache is not None else RolloutCache()
+    controller = cache.controller(controller_name, controller_kwargs)
     ev = dataclasses.replace(ev, speed_mps=speed)
-    per_map = []
+    worlds, gusts = [], []
     for m in range(maps):
         cfg = SceneConfig(layout=layout, n_agents=n_agents, density=density, seed=seed + m,
                           dynamic_fraction=dynamic_fraction)
-        world = world_fn(cfg) if world_fn else scene_lib.make_scene(cfg, dyn, obstacles_xml=obstacles_xml)
+        worlds.append(world_fn(cfg) if world_fn else scene_lib.make_scene(cfg, dyn, obstacles_xml=obstacles_xml))
         gust = None
         if layout == "bamboo":  # the bamboo forest comes with its stochastic wind field (never seen in training)
             from panodp_mjx import bamboo
             gust = bamboo.make_gust(cfg, seed + m)
-        res = run_episode(world, controller, seed=seed + m, dyn=dyn, ev=ev, failed_cams=failed_cams, gust=gust,
-                          progress=progress, desc=f"{controller_name} map {m + 1}/{maps}")
+        gusts.append(gust)
+    seeds = [seed + m for m in range(maps)]
+    envs = [_make_env(w, controller, dyn, ev, None, failed_cams, g) for w, g in zip(worlds, gusts)]
+    batchable = (batch_maps and maps > 1 and all(g is None for g in gusts)
+                 and not any(w.info.mocap_motion.shape[0] for w in worlds)
+                 and len({env_fingerprint(e) for e in envs}) == 1)
+    if batchable:
+        results = run_episodes(worlds, controller, seeds, dyn=dyn, ev=ev, failed_cams=failed_cams,
+                               progress=progress, desc=f"{controller_name} x {maps} maps", cache=cache)
+    else:
+        results = [run_episode(w, controller, seed=s, dyn=dyn, ev=ev, failed_cams=failed_cams, gust=g,
+                               progress=progress, desc=f"{controller_name} map {m + 1}/{maps}", cache=cache)
+                   for m, (w, g, s) in enumerate(zip(worlds, gusts, seeds))]
+    per_map = []
+    for s, res in zip(seeds, results):
         row = {k: res.metrics[k] for k in METRIC_KEYS}
         row.update(n_collided=res.metrics.get("n_collided"), episode_s=res.metrics.get("episode_s"),
-                   wall_s=res.wall_s, steps=res.steps, seed=seed + m)
+                   wall_s=res.wall_s, steps=res.steps, seed=s, batched=batchable)
         per_map.append(row)
     mean = {k: float(np.mean([r[k] for r in per_map])) for k in METRIC_KEYS}
     std = {k: float(np.std([r[k] for r in per_map])) for k in METRIC_KEYS}

@@ -24,7 +24,9 @@ Output in DIR (default eval/results/stress, or eval/results/stress_quick with --
   Markdown file, wall seconds per episode per method for panel (a) (N = 512 is the last column).
 * stress_summary.json: methods run / skipped (with the reason) / failed, device, date.
 
-Wall times include JIT compilation (one compile per episode: every map has its own obstacle count).
+The maps of a run advance together in one vmapped rollout (eval.episode.run_episodes), and a process compiles one
+rollout per (method, N, obstacle count): the fixed speeds of panel (c) reuse the compile of N = 256, rho_obs = 1
+(eval.episode.RolloutCache). `episode_wall_s` = the run's wall time / maps, including any compile it triggered.
 `--quick`: N = 64, one map, 15 s episodes, methods goal, dcbf, apf, one configuration per panel (N = 64 stands in for
 N = 256 in panels b and c): a CPU smoke test of the whole pipeline, not a result.
 """
@@ -162,13 +164,17 @@ def check_methods(methods: Sequence[str], controller_kwargs: dict | None = None)
 
 def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int = 0, ev: EvalConfig = EvalConfig(),
             dyn: DynamicsConfig = DynamicsConfig(), controller_kwargs: dict | None = None,
-            progress: bool = False, log: Callable[[str], None] = print) -> tuple[dict, bool]:
+            progress: bool = False, log: Callable[[str], None] = print,
+            cache=None) -> tuple[dict, bool]:
     """Runs (or loads) one method x configuration; returns (result, ran). Writes runs/<name>.json.
 
     Map m uses scene and episode seed `seed + m`. Finished maps are kept in runs/partial/ until the run JSON is
-    written, so a crash or kill loses at most the episode in progress.
+    written, so a crash or kill loses at most the maps in progress. The missing maps run as one vmapped batch
+    (episode.run_episodes). `cache` (an episode.RolloutCache) shares the controller and compiled rollouts with the
+    other runs of this process.
     """
     from eval import episode
+    cache = cache if cache is not None else episode.RolloutCache()
     sig = _signature(cfg, maps, seed, ev, dyn)
     path = os.path.join(out_dir, "runs", run_name(method, cfg) + ".json")
     old = _read_json(path)
@@ -180,19 +186,24 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
         log(f"{os.path.basename(path)} was made with other settings {old.get('signature')}; moved to {stale}")
     part_dir = os.path.join(out_dir, "runs", "partial")
     t0 = time.perf_counter()
-    rows = []
+    rows: dict[int, dict] = {}
     for m in range(maps):
-        ppath = os.path.join(part_dir, f"{run_name(method, cfg)}__map{seed + m}.json")
-        prev = _read_json(ppath)
+        prev = _read_json(os.path.join(part_dir, f"{run_name(method, cfg)}__map{seed + m}.json"))
         if prev is not None and prev.get("signature") == sig:
-            rows.append(prev["row"])
-            continue
-        r = episode.evaluate(method, n_agents=cfg.n_agents, density=cfg.density, speed=cfg.speed, maps=1,
-                             seed=seed + m, dyn=dyn, ev=ev, controller_kwargs=controller_kwargs,
-                             progress=progress)
-        row = r["maps"][0]
-        rows.append(row)
-        _write_json({"signature": sig, "row": row}, ppath)
+            rows[m] = prev["row"]
+    missing = [m for m in range(maps) if m not in rows]
+    # Missing maps run together (one vmapped rollout) when they are contiguous, as they are unless a run was cut
+    # between partial files; otherwise one by one.
+    groups = [missing] if missing and missing == list(range(missing[0], missing[-1] + 1)) else [[m] for m in missing]
+    for group in groups:
+        r = episode.evaluate(method, n_agents=cfg.n_agents, density=cfg.density, speed=cfg.speed, maps=len(group),
+                             seed=seed + group[0], dyn=dyn, ev=ev, controller_kwargs=controller_kwargs,
+                             progress=progress, cache=cache)
+        for m, row in zip(group, r["maps"]):
+            rows[m] = row
+            _write_json({"signature": sig, "row": row},
+                        os.path.join(part_dir, f"{run_name(method, cfg)}__map{seed + m}.json"))
+    rows = [rows[m] for m in range(maps)]
     wall = time.perf_counter() - t0
     result = {
         "method": method, "config": {**sig, "key": cfg.key, "layout": "circle-swap"}, "signature": sig,
@@ -272,12 +283,17 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
       the summary dict (also written to stress_summary.json).
     """
     from tqdm.auto import tqdm
+    from eval import episode
     os.makedirs(out_dir, exist_ok=True)
     available, skipped = check_methods(methods, controller_kwargs)
     for m, why in skipped.items():
         log(f"skipping {m}: {why}")
     cfgs = unique_configs(panels)
+    # Method-major within a shard, so one process runs all configurations of a method back to back and its
+    # RolloutCache compiles once per (method, static scene): the maps and speeds of a configuration share a compile.
     runs = [(m, c) for c in cfgs for m in available][shard[0]::shard[1]]
+    runs.sort(key=lambda mc: available.index(mc[0]))
+    cache = episode.RolloutCache()
     failed, ran, loaded = {}, [], []
     bar = tqdm(runs, desc="stress runs", unit="run", disable=not progress)
     for m, c in bar:
@@ -285,7 +301,7 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
         kw = (controller_kwargs or {}).get(m)
         try:
             res, did = run_one(m, c, out_dir, maps=maps, seed=seed, ev=ev, dyn=dyn,
-                               controller_kwargs=kw, progress=episode_progress, log=log)
+                               controller_kwargs=kw, progress=episode_progress, log=log, cache=cache)
         except KeyboardInterrupt:
             raise
         except Exception as e:

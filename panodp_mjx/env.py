@@ -113,6 +113,20 @@ class Env:
         return self.info.n_drones
 
 
+def shareable_model(mx: mjx.Model) -> mjx.Model:
+    """`mx` with the static (host-side, hashed-by-jit) fields that differ between maps of one layout made equal.
+
+    MJX keeps `names` and `geom_rbound_hfield` as static NumPy data, so two maps that differ only in obstacle
+    positions would otherwise compile twice. Rollouts read neither (names are looked up on the host MjModel; there
+    are no height fields), so they are blanked and jit reuses one compile across such maps (see
+    eval.episode.RolloutCache).
+    """
+    impl = mx._impl
+    if hasattr(impl, "geom_rbound_hfield"):
+        impl = impl.replace(geom_rbound_hfield=np.zeros_like(np.asarray(impl.geom_rbound_hfield)))
+    return mx.replace(names=b"", _impl=impl)
+
+
 def episode_model(env: Env, mx: mjx.Model, params: dynamics.DroneParams) -> mjx.Model:
     """The per-episode model: drone parameters written into the base model."""
     return dynamics.apply_params(mx, env.info, params)
