@@ -791,6 +791,41 @@ def simulate(world: World, controller, seed: int, dyn: DynamicsConfig, ev: EvalC
                                desc=f"simulate {controller.name}", gust=gust)
 
 
+def save_trajectory(path: str, res, meta: dict) -> str:
+    """Writes an episode's recorded StepInfo arrays, metrics and `meta` (the scene arguments) to an .npz."""
+    import json
+    from panodp_mjx import env as env_lib
+    arrays = {f"step_{f.name}": np.asarray(getattr(res.trajectory, f.name))
+              for f in dataclasses.fields(env_lib.StepInfo)}
+    os.makedirs(os.path.dirname(os.path.abspath(path)) or ".", exist_ok=True)
+    np.savez_compressed(path, **arrays, metrics=json.dumps(res.metrics), meta=json.dumps(meta),
+                        wall_s=res.wall_s, steps=res.steps)
+    return path
+
+
+def load_trajectory(path: str, world: World, meta: dict):
+    """An EpisodeResult from `save_trajectory`'s file, checked against the scene it is rendered in."""
+    import json
+    from eval.episode import EpisodeResult
+    from panodp_mjx import env as env_lib
+    if not os.path.isfile(path):
+        raise RenderError(f"--trajectory {path}: no such file")
+    z = np.load(path)
+    names = [f.name for f in dataclasses.fields(env_lib.StepInfo)]
+    missing = [n for n in names if f"step_{n}" not in z.files]
+    if missing:
+        raise RenderError(f"--trajectory {path}: not a `panodp render --save-trajectory` file (missing {missing})")
+    saved = json.loads(str(z["meta"]))
+    differs = {k: (saved.get(k), v) for k, v in meta.items() if saved.get(k) != v}
+    if differs:
+        raise RenderError(f"--trajectory {path}: recorded with other scene arguments (saved, given): {differs}")
+    steps = env_lib.StepInfo(**{n: z[f"step_{n}"] for n in names})
+    if steps.pos_w.shape[1] != world.info.n_drones:
+        raise RenderError(f"--trajectory {path}: {steps.pos_w.shape[1]} drones, the scene has {world.info.n_drones}")
+    return EpisodeResult(metrics=json.loads(str(z["metrics"])), wall_s=float(z["wall_s"]), steps=int(z["steps"]),
+                         trajectory=steps)
+
+
 def config_from_args(a) -> RenderConfig:
     pano_agents = None
     if getattr(a, "pano_agents", None) is not None:
@@ -827,9 +862,23 @@ def main(a) -> int:
             gust = bamboo.make_gust(scfg, a.seed)
     controller = make(a.controller, **({"checkpoint": a.checkpoint} if a.checkpoint else {}))
     ev = EvalConfig(speed_mps=a.speed, episode_s=a.episode_s)
+    meta = {"scene": a.scene, "layout": a.layout, "agents": world.info.n_drones, "density": a.density,
+            "seed": a.seed, "dynamic": a.dynamic, "obstacles": a.obstacles, "controller": a.controller,
+            "checkpoint": a.checkpoint, "speed": a.speed, "episode_s": a.episode_s}
     t0 = time.perf_counter()
-    res = simulate(world, controller, a.seed, dyn, ev, gust)
+    if getattr(a, "trajectory", None):
+        res = load_trajectory(a.trajectory, world, meta)
+    else:
+        res = simulate(world, controller, a.seed, dyn, ev, gust)
     t_sim = time.perf_counter() - t0
+    if getattr(a, "save_trajectory", None):
+        save_trajectory(a.save_trajectory, res, meta)
+        print(f"wrote {a.save_trajectory}: {res.steps} steps, simulate {t_sim:.1f} s "
+              f"(SR {100 * res.metrics['sr']:.1f} %)")
+        if not a.out:
+            return 0
+    if not a.out:
+        raise RenderError("--out is required unless --save-trajectory is given")
     traj = Trajectory.from_steps(world.info, res.trajectory, dyn)
     sensor = controller_sensor(controller) or SensorConfig()
     pano = getattr(controller, "pano", None) or PanoramaConfig()
@@ -846,8 +895,9 @@ def main(a) -> int:
     t_render = time.perf_counter() - t1
     m = res.metrics
     print(f"wrote {a.out}: {len(frames)} frame(s) {frames[0].shape[1]}x{frames[0].shape[0]}; episode "
-          f"{traj.t[-1]:.1f} s, SR {100 * m['sr']:.1f} %, arrival {100 * m['arrival']:.1f} %; simulate {t_sim:.1f} s, "
-          f"render {t_render:.1f} s")
+          f"{traj.t[-1]:.1f} s, SR {100 * m['sr']:.1f} %, arrival {100 * m['arrival']:.1f} %; "
+          + (f"trajectory from {a.trajectory} (simulated in {res.wall_s:.1f} s there)"
+             if getattr(a, "trajectory", None) else f"simulate {t_sim:.1f} s") + f", render {t_render:.1f} s")
     return 0
 
 

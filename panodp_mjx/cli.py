@@ -185,7 +185,12 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: auto in the overhead view, 1 in the chase view)")
     s.add_argument("--frusta", action="store_true", help="draw the four camera marks on every drone")
     s.add_argument("--trail-s", type=float, default=2.0, help="trail length in simulated seconds")
-    s.add_argument("--out", required=True, help="output .mp4, .gif or .png (one frame, see --at)")
+    s.add_argument("--out", default=None, help="output .mp4, .gif or .png (one frame, see --at); required unless "
+                   "--save-trajectory is given")
+    s.add_argument("--save-trajectory", default=None, metavar="T.npz",
+                   help="also write the simulated episode here (e.g. simulate on a GPU machine, render elsewhere)")
+    s.add_argument("--trajectory", default=None, metavar="T.npz",
+                   help="render this saved episode instead of simulating (same scene arguments as when saved)")
     s.set_defaults(fn=cmd_render)
     return p
 

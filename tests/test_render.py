@@ -144,3 +144,23 @@ def test_small_render_decodes_back(tmp_path):
     assert video.shape == (10, 120, 160, 3)
     assert video.std() > 10 and len(np.unique(video[0].reshape(-1, 3), axis=0)) > 50  # not blank
     assert not np.array_equal(video[0][:40], video[-1][:40])  # the HUD clock (and drones) change
+
+
+def test_saved_trajectory_round_trip_and_mismatch(tmp_path):
+    from eval import episode
+    from panodp_mjx import scene
+    from panodp_mjx.config import EvalConfig, SceneConfig
+    from panodp_mjx.controllers import make
+    world = scene.make_scene(SceneConfig(n_agents=3, density=0.3, seed=0))
+    res = episode.run_episode(world, make("goal"), seed=0, ev=EvalConfig(episode_s=0.4), record=True,
+                              progress=False)
+    meta = {"agents": 3, "seed": 0, "controller": "goal"}
+    path = render.save_trajectory(str(tmp_path / "t.npz"), res, meta)
+    back = render.load_trajectory(path, world, meta)
+    assert back.steps == res.steps and back.metrics == res.metrics
+    np.testing.assert_array_equal(back.trajectory.pos_w, res.trajectory.pos_w)
+    np.testing.assert_array_equal(back.trajectory.frozen, res.trajectory.frozen)
+    with pytest.raises(render.RenderError, match="other scene arguments"):
+        render.load_trajectory(path, world, {**meta, "seed": 1})
+    with pytest.raises(render.RenderError, match="no such file"):
+        render.load_trajectory(str(tmp_path / "missing.npz"), world, meta)
