@@ -369,6 +369,12 @@ def stress_main(a) -> int:
     out = out_dir_for(a, "stress")
     kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in ("panodp", "dpd")
               if getattr(a, f"{m}_checkpoint", None)}
+    if getattr(a, "tables_only", False):
+        md, tex = write_tables(out, panels, methods, _read_json(os.path.join(out, "stress_summary.json")),
+                               title="Stress test (circle swap)" + (" — quick CPU smoke subset, not a result"
+                                                                     if quick else ""))
+        print(f"wrote {md} and {tex} from the run files in {out}")
+        return 0
     print(f"stress test: {len(unique_configs(panels))} configurations x {len(methods)} methods, {maps} map(s), "
           f"episode {'auto' if episode_s is None else f'{episode_s:g} s'}, device {device_kind()}, out {out}")
     summary = run_sweep(panels, methods, out, maps=maps, seed=getattr(a, "seed", None) or 0, ev=ev,
@@ -405,6 +411,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--panodp-checkpoint", default=None, help="policy directory for panodp (default: shipped)")
     p.add_argument("--dpd-checkpoint", default=None, help="policy directory for dpd (default: shipped)")
     p.add_argument("--episode-progress", action="store_true", help="stress: per-episode progress bars")
+    p.add_argument("--tables-only", action="store_true", help="stress: only (re)write the tables from DIR's run files")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     return p
 

@@ -150,6 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--iters", type=int, default=None, help="stop after this many iterations in total")
     s.add_argument("--minutes", type=float, default=None, help="stop after this many wall minutes")
     s.add_argument("--resume", default=None, help="resume the run in this directory")
+    s.add_argument("--init", default=None, metavar="POLICY_DIR",
+                   help="warm-start a new run from an exported policy (same variant and policy config), fresh optimizer")
     s.set_defaults(fn=cmd_train)
 
     s = sub.add_parser("bench", help="benchmarks: stress | occlusion")

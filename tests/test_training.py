@@ -81,6 +81,22 @@ def test_exported_policy_round_trip(tiny_run):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
+def test_warm_start_from_exported_policy(tiny_run, tmp_path):
+    tc, run_dir, _, _, tr = tiny_run
+    src, _ = checkpoint.load_policy(os.path.join(run_dir, "policy"), tr.init_state().params)
+    warm = str(tmp_path / "warm")
+    trainer.run(tc, warm, iters=0, progress=False, trainer=tr, init_policy=os.path.join(run_dir, "policy"))
+    got, _ = checkpoint.load_policy(os.path.join(warm, "policy"), tr.init_state().params)
+    for x, y in zip(jax.tree_util.tree_leaves(src), jax.tree_util.tree_leaves(got)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    fresh = tr.init_state().params
+    assert any(not np.array_equal(np.asarray(x), np.asarray(y))
+               for x, y in zip(jax.tree_util.tree_leaves(src), jax.tree_util.tree_leaves(fresh)))
+    with pytest.raises(ConfigError, match="does not match"):  # the shipped DPD policy is another variant
+        trainer.run(tc, str(tmp_path / "bad"), iters=0, progress=False, trainer=tr,
+                    init_policy=os.path.join(os.path.dirname(os.path.dirname(__file__)), "assets", "policies", "dpd"))
+
+
 def test_config_validation_names_the_field(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nhorizn: 10\n")

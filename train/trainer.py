@@ -98,13 +98,27 @@ def export(run_dir: str, tr: training.Trainer, ts, extra: dict) -> str:
     return checkpoint.export_policy(os.path.join(run_dir, "policy"), ts.params, meta)
 
 
+def warm_start_params(policy_dir: str, tr: training.Trainer, ts):
+    """The weights of an exported policy, placed like ts.params; refuses another variant or policy config."""
+    from panodp_mjx.errors import ConfigError
+    params, meta = checkpoint.load_policy(policy_dir, jax.device_get(ts.params))
+    mine = json.loads(json.dumps(to_dict(tr.pcfg)))
+    if meta.get("variant") != tr.tc.variant or meta.get("policy") != mine:
+        raise ConfigError(f"--init {policy_dir}: policy variant/config {meta.get('variant')!r} does not match the "
+                          f"training config's {tr.tc.variant!r} (policy fields must be equal: {mine})")
+    return jax.device_put(params, jax.tree_util.tree_map(lambda x: x.sharding, ts.params))
+
+
 def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minutes: float | None = None,
-        resume: bool = False, progress: bool = True, trainer: training.Trainer | None = None) -> dict:
+        resume: bool = False, progress: bool = True, trainer: training.Trainer | None = None,
+        init_policy: str | None = None) -> dict:
     """Trains until `iters` total iterations (default tc.iters) or `minutes` of wall time; returns a summary.
 
     Checkpoints (Orbax) every tc.checkpoint_minutes and at the end, with the exported policy, the JSONL log and
     the curves PNG in `run_dir`. With resume=True the newest checkpoint in run_dir is restored (same step count,
     optimizer state and RNG) and the log is appended. `trainer` reuses an already compiled Trainer of `tc`.
+    `init_policy` (an exported policy directory, e.g. assets/policies/panodp) warm-starts a new run from those
+    weights with a fresh optimizer; its variant and policy config must match `tc`'s (ConfigError otherwise).
     """
     os.makedirs(run_dir, exist_ok=True)
     _write_yaml(tc, os.path.join(run_dir, CONFIG_FILE))
@@ -120,6 +134,9 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
         print(f"[train] resumed {ckpts[-1]} at iteration {int(ts.step)}", flush=True)
     elif not resume and os.path.exists(os.path.join(run_dir, LOG_FILE)):
         os.remove(os.path.join(run_dir, LOG_FILE))
+    if init_policy and not (resume and ckpts):
+        ts = ts.replace(params=warm_start_params(init_policy, tr, ts))
+        print(f"[train] initialised the policy from {init_policy}", flush=True)
     target = tc.iters if iters is None else min(iters, tc.iters)
     start_it = int(ts.step)
     t0 = time.perf_counter()
@@ -177,5 +194,6 @@ def main(args) -> int:
     else:
         tc = load_config(args.config)
         run_dir = args.out or os.path.join("runs", f"{tc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
-    run(tc, run_dir, iters=args.iters, minutes=args.minutes, resume=bool(args.resume))
+    run(tc, run_dir, iters=args.iters, minutes=args.minutes, resume=bool(args.resume),
+        init_policy=getattr(args, "init", None))
     return 0

@@ -1,0 +1,20 @@
+# One device-tool call: the stress sweep (eval/stress.py), one process per method in parallel on one GPU, resumed
+# from eval/results/stress (copied in first), results -> $OUT/stress. Optional N = 512 render trajectory first.
+#   T=500 RENDER=1 METHODS=dcbf,apf,... bash bench/gpu_stress.sh
+source bench/gpu_setup.sh || exit 1
+O=${OUT:-/tmp/out}; mkdir -p $O/stress
+export PYTHONUNBUFFERED=1
+cp -r eval/results/stress/. $O/stress/ 2>/dev/null
+if [ "${RENDER:-0}" = 1 ]; then
+  /usr/bin/time -f "render-sim wall %e s" timeout -s INT 150 python3 -m panodp_mjx.cli render --agents 512 \
+    --controller panodp --save-trajectory $O/traj_panodp_n512.npz 2>&1 | grep -v -i warp | tr '\r' '\n' | tail -2
+fi
+M=${METHODS:-panodp,dpd,dcbf,ramft,cbfaf,hilcbf,dwa,apf,orca,goal}
+n=$(echo $M | tr ',' '\n' | wc -l)
+for k in $(seq 0 $((n - 1))); do
+  timeout -s INT ${T:-480} python3 -m eval.stress stress --out $O/stress --methods $M --shard $k/$n --quiet \
+    > $O/stress_shard$k.log 2>&1 &
+done
+wait
+python3 -m eval.stress stress --out $O/stress --methods $M --tables-only 2>&1 | grep -v -i warp | tail -3
+grep -h "SR\|FAILED" $O/stress_shard*.log | grep -v -i warp | tail -40
