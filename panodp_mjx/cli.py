@@ -10,28 +10,25 @@ import sys
 from panodp_mjx.errors import PanoDPError
 
 
-def _positive_int(name):
+def _bounded(name: str, kind: type, lo: float, what: str):
+    """An argparse type: parse with `kind` and require value >= lo, naming the option in the error."""
     def parse(s):
         try:
-            v = int(s)
+            v = kind(s)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {s!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
+            raise argparse.ArgumentTypeError(f"{name} must be {what}, got {s!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {lo:g}, got {v}")
         return v
     return parse
+
+
+def _positive_int(name):
+    return _bounded(name, int, 1, "an integer")
 
 
 def _nonneg_float(name):
-    def parse(s):
-        try:
-            v = float(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
-        if v < 0:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {v}")
-        return v
-    return parse
+    return _bounded(name, float, 0.0, "a number")
 
 
 def _speed(s):
