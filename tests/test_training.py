@@ -97,6 +97,17 @@ def test_warm_start_from_exported_policy(tiny_run, tmp_path):
                     init_policy=os.path.join(os.path.dirname(os.path.dirname(__file__)), "assets", "policies", "dpd"))
 
 
+def test_summary_row_is_the_tail_mean_of_the_log(tiny_run):
+    from train import summarize
+    _, run_dir, _, _, _ = tiny_run
+    rows = trainer.read_log(run_dir)
+    m = summarize.tail_means(rows, last=5)
+    np.testing.assert_allclose(m["loss"], np.mean([r["loss"] for r in rows[-5:]]), rtol=1e-12)
+    table = summarize.markdown([run_dir], last=5).splitlines()
+    assert len(table) == 3 and f"| {rows[-1]['iter']} |" in table[2]
+    assert f"{m['succ']:.3f}" in table[2]
+
+
 def test_config_validation_names_the_field(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nhorizn: 10\n")
