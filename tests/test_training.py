@@ -86,7 +86,8 @@ def test_warm_start_from_exported_policy(tiny_run, tmp_path):
     src, _ = checkpoint.load_policy(os.path.join(run_dir, "policy"), tr.init_state().params)
     warm = str(tmp_path / "warm")
     trainer.run(tc, warm, iters=0, progress=False, trainer=tr, init_policy=os.path.join(run_dir, "policy"))
-    got, _ = checkpoint.load_policy(os.path.join(warm, "policy"), tr.init_state().params)
+    got, meta = checkpoint.load_policy(os.path.join(warm, "policy"), tr.init_state().params)
+    assert meta["init_iterations"] == 30 and meta["total_iterations"] == 30 and meta["iteration"] == 0
     for x, y in zip(jax.tree_util.tree_leaves(src), jax.tree_util.tree_leaves(got)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     fresh = tr.init_state().params

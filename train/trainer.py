@@ -95,7 +95,18 @@ def _log_row(log: dict, it: int, wall: float, iter_s: float, skipped: int) -> di
 def export(run_dir: str, tr: training.Trainer, ts, extra: dict) -> str:
     meta = {"variant": tr.tc.variant, "policy": to_dict(tr.pcfg), "train_config": to_dict(tr.tc),
             "iteration": int(ts.step), **extra}
+    meta["total_iterations"] = int(ts.step) + int(extra.get("init_iterations") or 0)
     return checkpoint.export_policy(os.path.join(run_dir, "policy"), ts.params, meta)
+
+
+def _policy_iterations(policy_dir: str) -> int | None:
+    """Total training iterations behind an exported policy (its own run plus any warm start before it)."""
+    try:
+        with open(os.path.join(policy_dir, checkpoint.META_FILE)) as f:
+            meta = json.load(f)
+    except (OSError, json.JSONDecodeError):
+        return None
+    return meta.get("total_iterations", meta.get("iteration"))
 
 
 def warm_start_params(policy_dir: str, tr: training.Trainer, ts):
@@ -134,8 +145,10 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
         print(f"[train] resumed {ckpts[-1]} at iteration {int(ts.step)}", flush=True)
     elif not resume and os.path.exists(os.path.join(run_dir, LOG_FILE)):
         os.remove(os.path.join(run_dir, LOG_FILE))
+    warm = {}
     if init_policy and not (resume and ckpts):
         ts = ts.replace(params=warm_start_params(init_policy, tr, ts))
+        warm = {"init_policy": init_policy, "init_iterations": _policy_iterations(init_policy)}
         print(f"[train] initialised the policy from {init_policy}", flush=True)
     target = tc.iters if iters is None else min(iters, tc.iters)
     start_it = int(ts.step)
@@ -166,7 +179,7 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
                                 skip=row["skipped"])
             if time.perf_counter() - last_ckpt > 60.0 * tc.checkpoint_minutes:
                 checkpoint.save_train_state(run_dir, it, ts)
-                export(run_dir, tr, ts, {"last_log": row})
+                export(run_dir, tr, ts, {"last_log": row, **warm})
                 plot_curves(run_dir, title=tc.name)
                 last_ckpt = time.perf_counter()
     finally:
@@ -175,7 +188,7 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
         signal.signal(signal.SIGTERM, old)
         it = int(ts.step)
         checkpoint.save_train_state(run_dir, it, ts)
-        export(run_dir, tr, ts, {"last_log": row})
+        export(run_dir, tr, ts, {"last_log": row, **warm})
         plot_curves(run_dir, title=tc.name)
     wall = time.perf_counter() - t0
     summary = {"run_dir": run_dir, "iterations": it, "wall_s": wall, "compile_s": compile_s,
