@@ -266,14 +266,16 @@ def evaluate(
     progress: bool = True,
     world_fn: Callable[[SceneConfig], World] | None = None,
     cache: RolloutCache | None = None,
-    batch_maps: bool = True,
+    batch_maps: bool | None = None,
 ) -> dict:
     """Evaluates a controller on `maps` independently generated maps (map m uses scene seed seed + m).
 
     The maps share one controller. When their static Env matches (the circle-swap maps of one configuration do)
-    and batch_maps is set, they run together in one vmapped rollout (`run_episodes`; each map's wall_s is then the
-    batch's wall time / maps); otherwise one after the other, sharing one compile where possible. Pass `cache` to
-    share controllers and compiles with other calls too (e.g. other speeds).
+    and batch_maps is on, they run together in one vmapped rollout (`run_episodes`; each map's wall_s is then the
+    batch's wall time / maps); otherwise one after the other, sharing one compile where possible. batch_maps None
+    (default) = on for accelerators, off on the CPU: there the batch ran PanoDP's sensing about 2x slower per
+    map-step than one map at a time (N = 64, 3 maps, 2026-12-15), while on a GPU the maps share kernel launches.
+    Results are the same either way. Pass `cache` to share controllers and compiles with other calls too.
 
     Returns {"maps": [per-map metrics], "mean": {...}, "std": {...}, "config": {...}}.
     """
@@ -294,6 +296,8 @@ def evaluate(
         gusts.append(gust)
     seeds = [seed + m for m in range(maps)]
     envs = [_make_env(w, controller, dyn, ev, None, failed_cams, g) for w, g in zip(worlds, gusts)]
+    if batch_maps is None:
+        batch_maps = jax.default_backend() != "cpu"
     batchable = (batch_maps and maps > 1 and all(g is None for g in gusts)
                  and not any(w.info.mocap_motion.shape[0] for w in worlds)
                  and len({env_fingerprint(e) for e in envs}) == 1)

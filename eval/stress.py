@@ -24,9 +24,9 @@ Output in DIR (default eval/results/stress, or eval/results/stress_quick with --
   Markdown file, wall seconds per episode per method for panel (a) (N = 512 is the last column).
 * stress_summary.json: methods run / skipped (with the reason) / failed, device, date.
 
-The maps of a run advance together in one vmapped rollout (eval.episode.run_episodes), and a process compiles one
-rollout per (method, N, obstacle count): the fixed speeds of panel (c) reuse the compile of N = 256, rho_obs = 1
-(eval.episode.RolloutCache). `episode_wall_s` = the run's wall time / maps, including any compile it triggered.
+On a GPU the maps of a run advance together in one vmapped rollout (eval.episode.run_episodes; on the CPU one by
+one, which is faster there), and a process compiles one rollout per (method, N, obstacle count): the fixed speeds
+of panel (c) reuse the compile of N = 256, rho_obs = 1 (eval.episode.RolloutCache). `episode_wall_s` = the run's wall time / maps, including any compile it triggered.
 `--quick`: N = 64, one map, 15 s episodes, methods goal, dcbf, apf, one configuration per panel (N = 64 stands in for
 N = 256 in panels b and c): a CPU smoke test of the whole pipeline, not a result.
 """
@@ -170,7 +170,7 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
 
     Map m uses scene and episode seed `seed + m`. Finished maps are kept in runs/partial/ until the run JSON is
     written, so a crash or kill loses at most the maps in progress. The missing maps run as one vmapped batch
-    (episode.run_episodes). `cache` (an episode.RolloutCache) shares the controller and compiled rollouts with the
+    (episode.run_episodes) on accelerators, one by one on the CPU (episode.evaluate's batch_maps default). `cache` (an episode.RolloutCache) shares the controller and compiled rollouts with the
     other runs of this process.
     """
     from eval import episode

@@ -57,7 +57,7 @@ def test_batched_maps_equal_sequential_maps_including_early_stop():
     # Speed 3 m/s on a 15 m ring: drones arrive or collide well before the automatic episode length, and the two
     # maps stop in different chunks; the batched run must reproduce each map's sequential result and step count.
     kw = dict(n_agents=4, density=1.0, speed=3.0, maps=2, progress=False)
-    a = episode.evaluate("goal", **kw)
+    a = episode.evaluate("goal", batch_maps=True, **kw)
     b = episode.evaluate("goal", batch_maps=False, **kw)
     assert all(r["batched"] for r in a["maps"]) and not any(r["batched"] for r in b["maps"])
     for ra, rb in zip(a["maps"], b["maps"]):
