@@ -54,7 +54,6 @@ import numpy as np
 
 from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig
 
-DATE = "2026-12-14"
 DEFAULT_METHODS = ("panodp",)
 YAW_NAMES = {0: "front", 90: "left", 180: "back", 270: "right"}
 MODES = ("multi", "single")
@@ -384,7 +383,7 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
             bar.set_postfix_str(f"{m} {mode} {cond}")
             r = run_condition(ctrls[m], mode, cams, cfg, veer, progress=lambda: bar.update(1))
             old = {"method": m, "mode": mode, "condition": cond, "failed_cams": list(cams), "signature": sig, **r,
-                   "device": device_kind(), "date": DATE,
+                   "device": device_kind(), "date": datetime.date.today().isoformat(),
                    "written": datetime.datetime.now().isoformat(timespec="seconds")}
             _write_json(old, path)
             msg = f"{m} {mode:6s} {cond:6s}: SR {100 * r['sr_mean']:.1f} ± {100 * r['sr_std']:.1f} %"
@@ -394,7 +393,7 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
             bar.write(msg + f" ({r['wall_s']:.0f} s)")
         results.setdefault(m, {}).setdefault(mode, {})[cond] = old
     bar.close()
-    summary = {"config": sig, "skipped": skipped, "results": results, "device": device_kind(), "date": DATE}
+    summary = {"config": sig, "skipped": skipped, "results": results, "device": device_kind(), "date": datetime.date.today().isoformat()}
     _write_json(summary, os.path.join(out_dir, "occlusion.json"))
     md = render_markdown(summary)
     with open(os.path.join(out_dir, "occlusion.md"), "w") as f:

@@ -55,7 +55,6 @@ QUICK_METHODS = ("goal", "dcbf", "apf")
 QUICK_EPISODE_S = 15.0
 DEFAULT_OUT = "eval/results"
 METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "speed")
-DATE = "2026-12-14"  # the project's reference date (docs/RESULTS.md); the JSON also records the wall-clock date
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,6 +116,11 @@ def unique_configs(panels) -> list[RunConfig]:
 
 def run_name(method: str, cfg: RunConfig) -> str:
     return f"{method}__{cfg.key}"
+
+
+def today() -> str:
+    """The run's date (ISO, local clock), recorded in every result file."""
+    return datetime.date.today().isoformat()
 
 
 def device_kind() -> str:
@@ -213,7 +217,7 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
         "wall_s": wall,  # this invocation (0-ish when every map came from partial/)
         "episode_wall_s": float(np.mean([r["wall_s"] for r in rows])),  # per episode, incl. JIT compile
         "episode_sim_s": float(np.mean([r["episode_s"] for r in rows])),
-        "device": device_kind(), "date": DATE, "written": datetime.datetime.now().isoformat(timespec="seconds"),
+        "device": device_kind(), "date": today(), "written": datetime.datetime.now().isoformat(timespec="seconds"),
     }
     _write_json(result, path)
     for m in range(maps):
@@ -246,8 +250,9 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
     tex = tables.render_latex(res, tpanels, methods=shown, reference=REFERENCE_METHODS)
     devices = sorted({r.get("device", "?") for per in res.values() for r in per.values()})
     n_maps = sorted({len(r.get("maps", [])) for per in res.values() for r in per.values()})
+    dates = sorted({r.get("date", "?") for per in res.values() for r in per.values()})
     head = [f"# {title}", "",
-            f"Device(s): {', '.join(devices) or '–'}; date {DATE}; maps per configuration: "
+            f"Device(s): {', '.join(devices) or '–'}; date(s) {', '.join(dates) or '–'}; maps per configuration: "
             f"{', '.join(map(str, n_maps)) or '–'} (scene seeds 0, 1, ...; identical for every method). "
             "Cells: mean ± std over maps (population std). **Bold** = best, <ins>underline</ins> = second per "
             "column among the ranked methods; reference rows are not ranked. Privileged planners read neighbour and "
@@ -316,7 +321,7 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
     bar.close()
     summary = {"methods": list(methods), "available": available, "skipped": skipped, "failed": failed,
                "ran": ran, "already_done": loaded, "configs": [c.key for c in cfgs], "maps": maps, "seed": seed,
-               "episode_s": ev.episode_s, "device": device_kind(), "date": DATE, "shard": list(shard)}
+               "episode_s": ev.episode_s, "device": device_kind(), "date": today(), "shard": list(shard)}
     md, tex = write_tables(out_dir, panels, methods, summary, title=title)
     summary["tables"] = [md, tex]
     _write_json(summary, os.path.join(out_dir, "stress_summary.json" if shard[1] == 1
