@@ -125,6 +125,19 @@ def _episode_start(env, world, controller, seed, dyn, ev):
     return mx, state, controller.init(env.n, k_ctrl), k_run
 
 
+def _show_progress(bar, state) -> None:
+    """Live SR and arrival (over all drones, and maps if batched) on an episode's progress bar."""
+    bar.set_postfix(sr=f"{1.0 - float(jnp.mean(state.acc.ever_violated)):.2f}",
+                    arrived=f"{float(jnp.mean(state.arrived)):.2f}")
+
+
+def shared_env(envs: Sequence[env_lib.Env]) -> env_lib.Env | None:
+    """envs[0] if all Envs can run as one vmapped batch (same fingerprint, static obstacles), else None."""
+    if not envs or len({env_fingerprint(e) for e in envs}) != 1 or envs[0].info.mocap_motion.shape[0]:
+        return None
+    return envs[0]
+
+
 def _finalize(state, total: int, dyn: DynamicsConfig) -> dict:
     # Steps past `total` are no-ops inside the rollout. After an early stop (every drone arrived or frozen, static
     # obstacles) nothing can change any more, so the metrics use the nominal episode length for every method.
@@ -146,6 +159,7 @@ def run_episode(
     desc: str = "",
     gust: Any = None,
     cache: RolloutCache | None = None,
+    env: env_lib.Env | None = None,
 ) -> EpisodeResult:
     """Runs one episode of `world` under `controller` in jitted chunks of `chunk` control steps.
 
@@ -159,8 +173,9 @@ def run_episode(
       chunk: control steps per jitted call (progress granularity). record: keep the per-step StepInfo.
       gust: optional spatio-temporal wind field (Env.create's `gust`), e.g. bamboo.make_gust.
       cache: reuse the compiled rollout of an earlier episode with the same static Env (see RolloutCache).
+      env: the Env of (world, controller, dyn, ev, pano, failed_cams, gust) if the caller already built it.
     """
-    env = _make_env(world, controller, dyn, ev, pano, failed_cams, gust)
+    env = env or _make_env(world, controller, dyn, ev, pano, failed_cams, gust)
     mx, state, carry, k_run = _episode_start(env, world, controller, seed, dyn, ev)
     total = episode_steps(world, dyn, ev)
     run = (cache.rollout(env, controller, chunk, record) if cache is not None
@@ -177,8 +192,7 @@ def run_episode(
         done += n
         bar.update(n)
         finished = bool(jnp.all(state.arrived | state.frozen | ~state.active))
-        bar.set_postfix(sr=f"{1.0 - float(jnp.mean(state.acc.ever_violated)):.2f}",
-                        arrived=f"{float(jnp.mean(state.arrived)):.2f}")
+        _show_progress(bar, state)
         if finished and not moving:
             break
     bar.close()
@@ -199,6 +213,7 @@ def run_episodes(
     progress: bool = True,
     desc: str = "",
     cache: RolloutCache | None = None,
+    env: env_lib.Env | None = None,
 ) -> list[EpisodeResult]:
     """Runs episode `seeds[b]` of `worlds[b]` for every b in one vmapped rollout (maps of one configuration).
 
@@ -207,37 +222,36 @@ def run_episodes(
     but the B maps advance together, which on a GPU costs about what one map costs. Every world must have the same
     `env_fingerprint` (same N, obstacle count and types, static obstacles): raises ValueError otherwise.
     Not recorded (use `run_episode(record=True)` for rendering). Each result's wall_s is the batch's wall time / B.
+    `env`: the shared Env if the caller already checked the worlds with `shared_env`.
     """
     if len(worlds) != len(seeds) or not worlds:
         raise ValueError(f"run_episodes: need one seed per world, got {len(worlds)} worlds and {len(seeds)} seeds")
-    envs = [_make_env(w, controller, dyn, ev, pano, failed_cams, None) for w in worlds]
-    if len({env_fingerprint(e) for e in envs}) != 1:
-        raise ValueError("run_episodes: the worlds differ in static content (drone count, obstacle count or types, "
-                         "moving obstacles); run them with run_episode")
-    if any(w.info.mocap_motion.shape[0] for w in worlds):
-        raise ValueError("run_episodes: moving obstacles are not batched; use run_episode")
-    env = envs[0]
+    if env is None:
+        env = shared_env([_make_env(w, controller, dyn, ev, pano, failed_cams, None) for w in worlds])
+    if env is None:
+        raise ValueError("run_episodes: the worlds differ in static content (drone count, obstacle count or types) "
+                         "or have moving obstacles; run them with run_episode")
     starts = [_episode_start(env, w, controller, s, dyn, ev) for w, s in zip(worlds, seeds)]
     stack = lambda *x: jnp.stack(x)
     mx, state, carry, k_run = (jax.tree_util.tree_map(stack, *part) for part in zip(*starts))
     totals = np.asarray([episode_steps(w, dyn, ev) for w in worlds], np.int32)
+    longest = int(totals.max())
     limit = jnp.asarray(totals)
     run = (cache.rollout(env, controller, chunk, False, batched=True) if cache is not None
            else jax.jit(jax.vmap(env_lib.make_rollout(env, controller, chunk, record=False))))
     split = jax.vmap(jax.random.split)
     done, t0 = 0, time.perf_counter()
-    bar = tqdm(total=int(totals.max()), desc=desc or controller.name, unit="step", disable=not progress, leave=False)
-    while done < int(totals.max()):
+    bar = tqdm(total=longest, desc=desc or controller.name, unit="step", disable=not progress, leave=False)
+    while done < longest:
         keys = split(k_run)
         k_run, key = keys[:, 0], keys[:, 1]
         state, carry, _ = run(mx, state, carry, key, limit)
-        n = min(chunk, int(totals.max()) - done)
+        n = min(chunk, longest - done)
         done += n
         bar.update(n)
         finished = np.asarray(jnp.all(state.arrived | state.frozen | ~state.active, axis=-1))
         limit = jnp.where(jnp.asarray(finished), jnp.minimum(limit, state.step), limit)
-        bar.set_postfix(sr=f"{1.0 - float(jnp.mean(state.acc.ever_violated)):.2f}",
-                        arrived=f"{float(jnp.mean(state.arrived)):.2f}")
+        _show_progress(bar, state)
         if finished.all() or bool(jnp.all(state.step >= limit)):
             break
     bar.close()
@@ -298,16 +312,16 @@ def evaluate(
     envs = [_make_env(w, controller, dyn, ev, None, failed_cams, g) for w, g in zip(worlds, gusts)]
     if batch_maps is None:
         batch_maps = jax.default_backend() != "cpu"
-    batchable = (batch_maps and maps > 1 and all(g is None for g in gusts)
-                 and not any(w.info.mocap_motion.shape[0] for w in worlds)
-                 and len({env_fingerprint(e) for e in envs}) == 1)
+    shared = shared_env(envs) if batch_maps and maps > 1 and all(g is None for g in gusts) else None
+    batchable = shared is not None
     if batchable:
         results = run_episodes(worlds, controller, seeds, dyn=dyn, ev=ev, failed_cams=failed_cams,
-                               progress=progress, desc=f"{controller_name} x {maps} maps", cache=cache)
+                               progress=progress, desc=f"{controller_name} x {maps} maps", cache=cache, env=shared)
     else:
         results = [run_episode(w, controller, seed=s, dyn=dyn, ev=ev, failed_cams=failed_cams, gust=g,
-                               progress=progress, desc=f"{controller_name} map {m + 1}/{maps}", cache=cache)
-                   for m, (w, g, s) in enumerate(zip(worlds, gusts, seeds))]
+                               progress=progress, desc=f"{controller_name} map {m + 1}/{maps}", cache=cache,
+                               env=e)
+                   for m, (w, g, s, e) in enumerate(zip(worlds, gusts, seeds, envs))]
     per_map = []
     for s, res in zip(seeds, results):
         row = {k: res.metrics[k] for k in METRIC_KEYS}
