@@ -1,10 +1,15 @@
 # One device-tool call: the stress sweep (eval/stress.py), one process per method in parallel on one GPU, resumed
-# from eval/results/stress (copied in first), results -> $OUT/stress. Optional N = 512 render trajectory first.
-#   T=500 RENDER=1 METHODS=dcbf,apf,... bash bench/gpu_stress.sh
+# from eval/results/stress (copied in first), results -> $OUT/stress. Optional N = 512 render trajectory first;
+# GPU_POLICIES=1 evaluates the policies gpu_train.sh left on this warm machine.
+#   T=500 RENDER=1 GPU_POLICIES=1 METHODS=dcbf,apf,... bash bench/gpu_stress.sh
 source bench/gpu_setup.sh || exit 1
 O=${OUT:-/tmp/out}; mkdir -p $O/stress
 export PYTHONUNBUFFERED=1
 cp -r eval/results/stress/. $O/stress/ 2>/dev/null
+if [ "${GPU_POLICIES:-0}" = 1 ]; then  # the policies bench/gpu_train.sh just trained on this warm machine
+  for v in panodp dpd; do [ -f runs/gpu/$v/policy/params.msgpack ] && cp runs/gpu/$v/policy/* assets/policies/$v/ \
+    && echo "using runs/gpu/$v/policy"; done
+fi
 if [ "${RENDER:-0}" = 1 ]; then
   /usr/bin/time -f "render-sim wall %e s" timeout -s INT 150 python3 -m panodp_mjx.cli render --agents 512 \
     --controller panodp --save-trajectory $O/traj_panodp_n512.npz 2>&1 | grep -v -i warp | tr '\r' '\n' | tail -2
