@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import hashlib
 import json
 import math
@@ -332,7 +333,8 @@ def evaluate(
     std = {k: float(np.std([r[k] for r in per_map])) for k in METRIC_KEYS}
     return {"maps": per_map, "mean": mean, "std": std,
             "config": {"controller": controller_name, "layout": layout, "agents": n_agents, "density": density,
-                       "speed": speed, "maps": maps, "seed": seed, "device": jax.devices()[0].device_kind}}
+                       "speed": speed, "maps": maps, "seed": seed, "device": jax.devices()[0].device_kind,
+                       "controller_options": dict(controller_kwargs or {}), "date": datetime.date.today().isoformat()}}
 
 
 def format_table(result: dict) -> str:

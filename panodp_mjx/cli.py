@@ -7,6 +7,7 @@ import json
 import os
 import sys
 
+from panodp_mjx.config import STITCH_MODES
 from panodp_mjx.errors import PanoDPError
 
 
@@ -81,6 +82,10 @@ def cmd_eval(a) -> int:
         if a.controller not in ("panodp", "dpd"):
             raise PanoDPError(f"--camera-width applies to the learned controllers (panodp, dpd), not {a.controller!r}")
         kwargs["camera_width"] = a.camera_width
+    if a.stitch:
+        if a.controller != "panodp":
+            raise PanoDPError(f"--stitch applies to the panoramic controller (panodp), not {a.controller!r}")
+        kwargs["stitch"] = a.stitch
     ev = EvalConfig(episode_s=a.episode_s)
     result = episode.evaluate(a.controller, n_agents=a.agents, density=a.density, speed=a.speed, maps=a.maps,
                               seed=a.seed, layout=a.layout, obstacles_xml=a.obstacles, controller_kwargs=kwargs,
@@ -137,6 +142,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--checkpoint", default=None, help="policy checkpoint (panodp/dpd); default: shipped")
     s.add_argument("--camera-width", type=_positive_int("--camera-width"), default=None,
                    help="learned controllers: camera width in pixels (default: the policy's, 64); smaller is faster")
+    s.add_argument("--stitch", choices=STITCH_MODES, default=None,
+                   help="panodp: panorama sampling (default: the policy's, bilinear as the paper; 'min' keeps thin "
+                        "obstacles at their range, docs/SCENES.md)")
     s.add_argument("--json", default=None, help="write results JSON here")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(fn=cmd_eval)

@@ -316,6 +316,9 @@ def forward_sensor() -> SensorConfig:
     return SensorConfig(cam_yaws_deg=(0.0,), fov_deg=79.0, width=64, height=48)
 
 
+STITCH_MODES = ("bilinear", "min")
+
+
 @dataclasses.dataclass(frozen=True)
 class PanoramaConfig:
     """Equirectangular panorama and preprocessing (paper Sec. III-B).
@@ -327,6 +330,10 @@ class PanoramaConfig:
       noise_std: std of additive Gaussian noise on psi (training only).
       pool: (rows, cols) max-pool window applied after psi.
       failed_depth_m: depth written into a failed camera before stitching.
+      stitch: how S samples a camera image: "bilinear" (the paper: bilinear interpolation of depth, then the cos^2
+        blend across cameras) or "min" (the nearest of the same four corners, then the same blend). Bilinear
+        depth mixes a thin obstacle with the background behind it, so a 3 cm stalk reads metres too far; "min"
+        keeps it at its range (never farther than bilinear, identical on flat images).
     """
 
     height: int = 48
@@ -339,9 +346,11 @@ class PanoramaConfig:
     noise_std: float = 0.02
     pool: Tuple[int, int] = (4, 4)
     failed_depth_m: float = 100.0
+    stitch: str = "bilinear"
 
     def __post_init__(self):
         c = "PanoramaConfig"
+        _check(self.stitch in STITCH_MODES, c, "stitch", f"must be one of {STITCH_MODES}, got {self.stitch!r}")
         _check(self.height % self.pool[0] == 0 and self.width % self.pool[1] == 0, c, "pool",
                f"must divide (height, width) = {(self.height, self.width)}, got {self.pool}")
         _check(0 < self.d_min_m < self.d_max_m, c, "d_min_m/d_max_m", "need 0 < d_min < d_max")

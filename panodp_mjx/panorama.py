@@ -86,6 +86,8 @@ class Stitcher:
     index (H, W, S*4) int32 indexes the flattened (C*H0*W0) camera stack, weight (H, W, S*4) float32 already
     includes the normalised blend weight w_k / sum_k w_k times the bilinear corner weight; S is the largest number
     of cameras valid at one pixel (2 for four 100-degree cameras). A pytree: pass it to jit or close over it.
+    nearest: PanoramaConfig.stitch == "min" (each camera contributes the nearest of its positive-weight corners,
+    weighted by its blend weight, instead of the bilinear mix).
     """
 
     index: jax.Array
@@ -93,6 +95,7 @@ class Stitcher:
     n_cams: int = struct.field(pytree_node=False)
     cam_hw: tuple[int, int] = struct.field(pytree_node=False)
     pano_hw: tuple[int, int] = struct.field(pytree_node=False)
+    nearest: bool = struct.field(pytree_node=False, default=False)
 
     @classmethod
     def create(cls, sensor: SensorConfig, pano: PanoramaConfig) -> "Stitcher":
@@ -144,7 +147,7 @@ class Stitcher:
         idx = np.moveaxis(idx, 0, 2).reshape(h, w, n_slots * 4)
         wts = np.moveaxis(wts, 0, 2).reshape(h, w, n_slots * 4)
         return cls(index=jnp.asarray(idx, jnp.int32), weight=jnp.asarray(wts, jnp.float32), n_cams=c,
-                   cam_hw=(h0, w0), pano_hw=(h, w))
+                   cam_hw=(h0, w0), pano_hw=(h, w), nearest=pano.stitch == "min")
 
 
 def stitch(st: Stitcher, depth: jax.Array) -> jax.Array:
@@ -154,7 +157,13 @@ def stitch(st: Stitcher, depth: jax.Array) -> jax.Array:
         raise ValueError(f"depth has camera shape {depth.shape[-3:]}, stitcher expects {(st.n_cams, *st.cam_hw)}")
     flat = jnp.reshape(depth, (*lead, -1)).astype(jnp.float32)
     samples = jnp.take(flat, st.index, axis=-1, mode="clip")  # (..., H, W, S*4)
-    return jnp.sum(samples * st.weight, axis=-1)
+    if not st.nearest:
+        return jnp.sum(samples * st.weight, axis=-1)
+    corners = jnp.reshape(samples, (*samples.shape[:-1], -1, 4))  # (..., H, W, S, 4)
+    w = jnp.reshape(st.weight, (*st.pano_hw, -1, 4))
+    near = jnp.min(jnp.where(w > 0, corners, jnp.inf), axis=-1)  # (..., H, W, S)
+    slot_w = jnp.sum(w, axis=-1)  # the camera's normalised blend weight
+    return jnp.sum(jnp.where(slot_w > 0, near, 0.0) * slot_w, axis=-1)
 
 
 def fail_cameras(depth: jax.Array, failed: jax.Array, failed_depth_m: float = 100.0) -> jax.Array:

@@ -62,14 +62,21 @@ def with_camera_width(ctrl: PolicyController, width: int) -> PolicyController:
     return dataclasses.replace(ctrl, sensor=dataclasses.replace(s, width=width, height=height))
 
 
+def with_stitch(ctrl: PolicyController, mode: str) -> PolicyController:
+    """The same policy with the panorama stitched by `mode` (PanoramaConfig.stitch: "bilinear" or "min")."""
+    return dataclasses.replace(ctrl, pano=dataclasses.replace(ctrl.pano, stitch=mode))
+
+
 def _factory(variant: str):
-    def make(checkpoint: str | None = None, camera_width: int | None = None) -> PolicyController:
+    def make(checkpoint: str | None = None, camera_width: int | None = None,
+             stitch: str | None = None) -> PolicyController:
         path = checkpoint or shipped_policy_dir(variant)
         if not os.path.isdir(path):
             raise ConfigError(f"--checkpoint: {path} does not exist (no shipped {variant} policy; train one with "
                               f"`panodp train --config {variant}` and pass --checkpoint RUN/policy)")
         ctrl = load(path, name=variant)
-        return with_camera_width(ctrl, camera_width) if camera_width else ctrl
+        ctrl = with_camera_width(ctrl, camera_width) if camera_width else ctrl
+        return with_stitch(ctrl, stitch) if stitch else ctrl
     return make
 
 

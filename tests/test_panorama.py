@@ -259,3 +259,28 @@ def test_forward_input():
     np.testing.assert_allclose(np.asarray(out[:, 5, 7]), PANO.beta / 1.0 - PANO.gamma, rtol=1e-6)
     with pytest.raises(ValueError):
         panorama.forward_input(jnp.zeros((5, 4, 48, 64)), PANO)
+
+
+def test_min_stitch_is_nearest_corner_never_farther_than_bilinear(st):
+    """stitch = "min": on images that are flat per camera both modes agree exactly; on random images "min" is
+    never farther than bilinear, and a thin near line on a far background keeps its range (bilinear mixes it
+    with the background)."""
+    st_min = panorama.Stitcher.create(SENSOR, replace(PANO, stitch="min"))
+    flat = jnp.broadcast_to(jnp.asarray([3.0, 7.0, 11.0, 19.0], jnp.float32)[:, None, None],
+                            (4, SENSOR.height, SENSOR.width))
+    np.testing.assert_allclose(panorama.stitch(st_min, flat), panorama.stitch(st, flat), rtol=1e-6)
+    rnd = jax.random.uniform(jax.random.PRNGKey(3), (4, SENSOR.height, SENSOR.width), minval=0.5, maxval=24.0)
+    lo, bi = np.asarray(panorama.stitch(st_min, rnd)), np.asarray(panorama.stitch(st, rnd))
+    assert (lo <= bi + 1e-4).all() and (lo < bi - 0.1).mean() > 0.5
+    line = np.full((4, SENSOR.height, SENSOR.width), 24.0, np.float32)
+    line[0, :, 40] = 5.0  # a one-pixel vertical stalk in the front camera, off its centre
+    lo, bi = (np.asarray(panorama.stitch(s, jnp.asarray(line))) for s in (st_min, st))
+    row, seen_lo, seen_bi = PANO.height // 2, lo[PANO.height // 2] < 23.9, bi[PANO.height // 2] < 23.9
+    assert seen_lo.sum() >= 2 and (seen_lo == seen_bi).all()  # the same panorama columns touch the stalk...
+    np.testing.assert_allclose(lo[row][seen_lo], 5.0, atol=1e-4)  # ...min reads its range in every one
+    assert np.sort(bi[row][seen_bi])[1] > 12.0  # bilinear: all but the nearest column read it metres too far
+
+
+def test_stitch_mode_is_validated():
+    with pytest.raises(Exception, match="PanoramaConfig.stitch"):
+        PanoramaConfig(stitch="nearest")
