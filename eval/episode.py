@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import datetime
 import hashlib
 import json
 import math
@@ -19,6 +18,7 @@ from tqdm.auto import tqdm
 from panodp_mjx import dynamics, env as env_lib, metrics
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.controllers import Controller, make
+from panodp_mjx.provenance import today
 from panodp_mjx.world import World
 
 METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "speed")
@@ -334,7 +334,7 @@ def evaluate(
     return {"maps": per_map, "mean": mean, "std": std,
             "config": {"controller": controller_name, "layout": layout, "agents": n_agents, "density": density,
                        "speed": speed, "maps": maps, "seed": seed, "device": jax.devices()[0].device_kind,
-                       "controller_options": dict(controller_kwargs or {}), "date": datetime.date.today().isoformat()}}
+                       "controller_options": dict(controller_kwargs or {}), "date": today()}}
 
 
 def format_table(result: dict) -> str:

@@ -43,7 +43,6 @@ occlusion.png (SR ± 1 std per condition, multi vs single; one panel per method)
 from __future__ import annotations
 
 import dataclasses
-import datetime
 import math
 import os
 import sys
@@ -353,7 +352,8 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
     """
     from tqdm.auto import tqdm
     from eval.episode import controller_sensor
-    from eval.stress import _read_json, _write_json, device_kind, today
+    from eval.stress import _read_json, _write_json
+    from panodp_mjx.provenance import device_kind, now, today
     from panodp_mjx.controllers import make
     os.makedirs(os.path.join(out_dir, "runs"), exist_ok=True)
     sig = _signature(cfg, veer)
@@ -384,7 +384,7 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
             r = run_condition(ctrls[m], mode, cams, cfg, veer, progress=lambda: bar.update(1))
             old = {"method": m, "mode": mode, "condition": cond, "failed_cams": list(cams), "signature": sig, **r,
                    "device": device_kind(), "date": today(),
-                   "written": datetime.datetime.now().isoformat(timespec="seconds")}
+                   "written": now()}
             _write_json(old, path)
             msg = f"{m} {mode:6s} {cond:6s}: SR {100 * r['sr_mean']:.1f} ± {100 * r['sr_std']:.1f} %"
             if "veer" in r:

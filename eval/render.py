@@ -846,6 +846,7 @@ def main(a) -> int:
     import time
     from eval.episode import controller_sensor
     from panodp_mjx import scene as scene_lib
+    from panodp_mjx.cli import controller_kwargs
     from panodp_mjx.controllers import make
 
     cfg = config_from_args(a)
@@ -860,11 +861,12 @@ def main(a) -> int:
         if a.layout == "bamboo":
             from panodp_mjx import bamboo
             gust = bamboo.make_gust(scfg, a.seed)
-    controller = make(a.controller, **({"checkpoint": a.checkpoint} if a.checkpoint else {}))
+    controller = make(a.controller, **controller_kwargs(a))
     ev = EvalConfig(speed_mps=a.speed, episode_s=a.episode_s)
     meta = {"scene": a.scene, "layout": a.layout, "agents": world.info.n_drones, "density": a.density,
             "seed": a.seed, "dynamic": a.dynamic, "obstacles": a.obstacles, "controller": a.controller,
-            "checkpoint": a.checkpoint, "speed": a.speed, "episode_s": a.episode_s}
+            "checkpoint": a.checkpoint, "speed": a.speed, "episode_s": a.episode_s,
+            "camera_width": getattr(a, "camera_width", None), "stitch": getattr(a, "stitch", None)}
     t0 = time.perf_counter()
     if getattr(a, "trajectory", None):
         res = load_trajectory(a.trajectory, world, meta)

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
 import json
 import os
 import sys
@@ -47,6 +46,7 @@ import numpy as np
 
 from eval import tables
 from panodp_mjx.config import DynamicsConfig, EvalConfig
+from panodp_mjx.provenance import device_kind, now, today
 
 PAPER_METHODS = ("panodp", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "dpd")
 REFERENCE_METHODS = ("orca", "goal")
@@ -116,17 +116,6 @@ def unique_configs(panels) -> list[RunConfig]:
 
 def run_name(method: str, cfg: RunConfig) -> str:
     return f"{method}__{cfg.key}"
-
-
-def today() -> str:
-    """The run's date (ISO, local clock), recorded in every result file."""
-    return datetime.date.today().isoformat()
-
-
-def device_kind() -> str:
-    import jax
-    d = jax.devices()[0]
-    return f"{d.platform}:{d.device_kind}"
 
 
 def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: DynamicsConfig) -> dict:
@@ -217,7 +206,7 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
         "wall_s": wall,  # this invocation (0-ish when every map came from partial/)
         "episode_wall_s": float(np.mean([r["wall_s"] for r in rows])),  # per episode, incl. JIT compile
         "episode_sim_s": float(np.mean([r["episode_s"] for r in rows])),
-        "device": device_kind(), "date": today(), "written": datetime.datetime.now().isoformat(timespec="seconds"),
+        "device": device_kind(), "date": today(), "written": now(),
     }
     _write_json(result, path)
     for m in range(maps):

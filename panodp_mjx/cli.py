@@ -74,18 +74,27 @@ def cmd_depth(a) -> int:
     return 0
 
 
+def controller_kwargs(a) -> dict:
+    """`controllers.make` keyword arguments from the policy options of `eval` and `render` (_add_policy_args).
+
+    Raises:
+      PanoDPError: an option given for a controller it does not apply to (naming the option and the controllers).
+    """
+    kwargs, learned = {}, ("panodp", "dpd")
+    for flag, attr, applies in (("--checkpoint", "checkpoint", learned), ("--camera-width", "camera_width", learned),
+                                 ("--stitch", "stitch", ("panodp",))):
+        value = getattr(a, attr, None)
+        if value is not None:
+            if a.controller not in applies:
+                raise PanoDPError(f"{flag} applies to {', '.join(applies)}, not {a.controller!r}")
+            kwargs[attr] = value
+    return kwargs
+
+
 def cmd_eval(a) -> int:
     from eval import episode
     from panodp_mjx.config import EvalConfig
-    kwargs = {"checkpoint": a.checkpoint} if a.checkpoint else {}
-    if a.camera_width:
-        if a.controller not in ("panodp", "dpd"):
-            raise PanoDPError(f"--camera-width applies to the learned controllers (panodp, dpd), not {a.controller!r}")
-        kwargs["camera_width"] = a.camera_width
-    if a.stitch:
-        if a.controller != "panodp":
-            raise PanoDPError(f"--stitch applies to the panoramic controller (panodp), not {a.controller!r}")
-        kwargs["stitch"] = a.stitch
+    kwargs = controller_kwargs(a)
     ev = EvalConfig(episode_s=a.episode_s)
     result = episode.evaluate(a.controller, n_agents=a.agents, density=a.density, speed=a.speed, maps=a.maps,
                               seed=a.seed, layout=a.layout, obstacles_xml=a.obstacles, controller_kwargs=kwargs,
@@ -116,6 +125,16 @@ def cmd_render(a) -> int:
     return render.main(a)
 
 
+def _add_policy_args(s) -> None:
+    """Options of the learned controllers, shared by `eval` and `render` (see controller_kwargs)."""
+    s.add_argument("--checkpoint", default=None, help="policy checkpoint (panodp/dpd); default: shipped")
+    s.add_argument("--camera-width", type=_positive_int("--camera-width"), default=None,
+                   help="learned controllers: camera width in pixels (default: the policy's, 64); smaller is faster")
+    s.add_argument("--stitch", choices=STITCH_MODES, default=None,
+                   help="panodp: panorama sampling (default: the policy's; 'min' keeps thin obstacles at their "
+                        "range, docs/SCENES.md)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from panodp_mjx.controllers.base import CONTROLLER_NAMES
     p = argparse.ArgumentParser(prog="panodp", description=__doc__)
@@ -139,12 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--speed", type=_speed, default=None, help="drone speed m/s, or 'rand' = U[0.75, 3.25]")
     s.add_argument("--maps", type=_positive_int("--maps"), default=3)
     s.add_argument("--episode-s", type=float, default=None, help="episode length (s); default 1.6 * 2R / v_min")
-    s.add_argument("--checkpoint", default=None, help="policy checkpoint (panodp/dpd); default: shipped")
-    s.add_argument("--camera-width", type=_positive_int("--camera-width"), default=None,
-                   help="learned controllers: camera width in pixels (default: the policy's, 64); smaller is faster")
-    s.add_argument("--stitch", choices=STITCH_MODES, default=None,
-                   help="panodp: panorama sampling (default: the policy's, bilinear as the paper; 'min' keeps thin "
-                        "obstacles at their range, docs/SCENES.md)")
+    _add_policy_args(s)
     s.add_argument("--json", default=None, help="write results JSON here")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(fn=cmd_eval)
@@ -154,6 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default=None, help="run directory (checkpoints, log, curves)")
     s.add_argument("--iters", type=int, default=None, help="stop after this many iterations in total")
     s.add_argument("--minutes", type=float, default=None, help="stop after this many wall minutes")
+    s.add_argument("--seed", type=int, default=None, help="run seed (default: the config's, 0): scenes, "
+                   "initial states and, without --init, the policy's initial weights")
     s.add_argument("--resume", default=None, help="resume the run in this directory")
     s.add_argument("--init", default=None, metavar="POLICY_DIR",
                    help="warm-start a new run from an exported policy (same variant and policy config), fresh optimizer")
@@ -170,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scene_args(s, agents_default=16)
     s.add_argument("--scene", default=None, help="render this scene file instead of generating one")
     s.add_argument("--controller", default="goal", choices=list(CONTROLLER_NAMES))
-    s.add_argument("--checkpoint", default=None)
+    _add_policy_args(s)
     s.add_argument("--speed", type=_speed, default=2.0)
     s.add_argument("--view", default="overhead", choices=["overhead", "chase"])
     s.add_argument("--agent", type=int, default=0, help="drone followed by the chase view")

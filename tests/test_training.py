@@ -90,7 +90,7 @@ def test_stitch_mode_override_of_an_exported_policy(tiny_run, capsys):
     assert base.pano.stitch == "bilinear" and ctrl.pano.stitch == "min"
     assert ctrl.pano == base.pano.__class__(**{**base.pano.__dict__, "stitch": "min"}) and ctrl.sensor == base.sensor
     assert cli.main(["eval", "--controller", "goal", "--stitch", "min", "--agents", "2"]) == 2
-    assert "--stitch applies to the panoramic controller" in capsys.readouterr().err
+    assert "--stitch applies to panodp, not 'goal'" in capsys.readouterr().err
 
 
 def test_warm_start_from_exported_policy(tiny_run, tmp_path):

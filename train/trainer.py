@@ -204,8 +204,12 @@ def main(args) -> int:
         run_dir = args.resume
         cfg_path = os.path.join(run_dir, CONFIG_FILE)
         tc = load_config(cfg_path if os.path.isfile(cfg_path) else args.config)
+        if getattr(args, "seed", None) is not None and args.seed != tc.seed:
+            raise ConfigError(f"--seed {args.seed}: the run in {run_dir} was started with seed {tc.seed}; "
+                              "a resumed run keeps its seed")
     else:
-        tc = load_config(args.config)
+        seed = getattr(args, "seed", None)
+        tc = load_config(args.config, None if seed is None else {"seed": seed})
         run_dir = args.out or os.path.join("runs", f"{tc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
     run(tc, run_dir, iters=args.iters, minutes=args.minutes, resume=bool(args.resume),
         init_policy=getattr(args, "init", None))

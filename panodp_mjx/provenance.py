@@ -1,0 +1,21 @@
+"""Provenance stamps recorded in every result file: the run's date, wall-clock time and device."""
+from __future__ import annotations
+
+import datetime
+
+
+def today() -> str:
+    """The run's date (ISO, local clock)."""
+    return datetime.date.today().isoformat()
+
+
+def now() -> str:
+    """Wall-clock time to the second (ISO), for 'written' stamps."""
+    return datetime.datetime.now().isoformat(timespec="seconds")
+
+
+def device_kind() -> str:
+    """'platform:device kind' of the default JAX device, e.g. 'gpu:NVIDIA H100 80GB HBM3' or 'cpu:cpu'."""
+    import jax
+    d = jax.devices()[0]
+    return f"{d.platform}:{d.device_kind}"

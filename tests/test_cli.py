@@ -1,0 +1,45 @@
+"""The policy options shared by `panodp eval` and `panodp render` (cli.controller_kwargs)."""
+import pytest
+
+from panodp_mjx import cli
+from panodp_mjx.errors import PanoDPError
+
+
+def _kwargs(*argv):
+    return cli.controller_kwargs(cli.build_parser().parse_args(list(argv)))
+
+
+@pytest.mark.parametrize("cmd", ["eval", "render"])
+def test_policy_options_reach_the_controller(cmd):
+    assert _kwargs(cmd, "--controller", "panodp", "--checkpoint", "p", "--camera-width", "32", "--stitch", "min") \
+        == {"checkpoint": "p", "camera_width": 32, "stitch": "min"}
+    assert _kwargs(cmd, "--controller", "dpd", "--camera-width", "16") == {"camera_width": 16}
+    assert _kwargs(cmd, "--controller", "orca") == {}
+
+
+@pytest.mark.parametrize("cmd", ["eval", "render"])
+@pytest.mark.parametrize("argv, message", [
+    (["--controller", "dpd", "--stitch", "min"], "--stitch applies to panodp, not 'dpd'"),
+    (["--controller", "orca", "--camera-width", "32"], "--camera-width applies to panodp, dpd, not 'orca'"),
+    (["--controller", "goal", "--checkpoint", "x"], "--checkpoint applies to panodp, dpd, not 'goal'"),
+])
+def test_policy_options_refused_for_other_controllers(cmd, argv, message):
+    with pytest.raises(PanoDPError, match=message):
+        _kwargs(cmd, *argv)
+
+
+def test_bad_stitch_mode_is_refused_by_the_parser(capsys):
+    with pytest.raises(SystemExit):
+        cli.build_parser().parse_args(["render", "--stitch", "max"])
+    assert "invalid choice: 'max'" in capsys.readouterr().err
+
+
+def test_train_seed_sets_new_runs_and_is_refused_on_resume_with_another(tmp_path):
+    from panodp_mjx.errors import ConfigError
+    from train import trainer
+    args = cli.build_parser().parse_args(["train", "--config", "panodp_cpu", "--seed", "3"])
+    assert args.seed == 3 and trainer.load_config(args.config, {"seed": args.seed}).seed == 3
+    trainer._write_yaml(trainer.load_config("panodp_cpu", {"seed": 3}), str(tmp_path / trainer.CONFIG_FILE))
+    resume = cli.build_parser().parse_args(["train", "--config", "panodp_cpu", "--resume", str(tmp_path), "--seed", "4"])
+    with pytest.raises(ConfigError, match="started with seed 3; a resumed run keeps its seed"):
+        trainer.main(resume)
