@@ -149,6 +149,7 @@ _TWO_DEVICE = textwrap.dedent("""
     import os, json
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
     import jax, numpy as np
+    jax.config.update("jax_disable_most_optimizations", True)  # compile time dominates; both runs use the flag
     from train import trainer
     from panodp_mjx import training
     tc = trainer.load_config("tiny", {"batch_drones": 16, "horizon": 4})

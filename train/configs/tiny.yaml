@@ -1,7 +1,7 @@
-# CPU-sized smoke run: B = 16 (two worlds), T = 20, 4 x 16 x 16 cameras, 24 x 64 panorama.
+# CPU-sized smoke run: B = 8 (one world), T = 20, 4 x 16 x 16 cameras, 24 x 64 panorama.
 name: tiny
 variant: panodp
-batch_drones: 16
+batch_drones: 8
 drones_per_world: 8
 horizon: 20
 iters: 30
