@@ -383,8 +383,7 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
             bar.set_postfix_str(f"{m} {mode} {cond}")
             r = run_condition(ctrls[m], mode, cams, cfg, veer, progress=lambda: bar.update(1))
             old = {"method": m, "mode": mode, "condition": cond, "failed_cams": list(cams), "signature": sig, **r,
-                   "device": device_kind(), "date": today(),
-                   "written": now()}
+                   "device": device_kind(), "date": today(), "written": now()}
             _write_json(old, path)
             msg = f"{m} {mode:6s} {cond:6s}: SR {100 * r['sr_mean']:.1f} ± {100 * r['sr_std']:.1f} %"
             if "veer" in r:

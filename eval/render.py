@@ -841,12 +841,12 @@ def config_from_args(a) -> RenderConfig:
                         pano_every=int(getattr(a, "pano_every", 1) or 1))
 
 
-def main(a) -> int:
-    """`panodp render` (argparse namespace of cli.py's render sub-parser)."""
+def main(a, controller_kwargs: dict | None = None) -> int:
+    """`panodp render` (argparse namespace of cli.py's render sub-parser; `controller_kwargs` from
+    cli.controller_kwargs: the checked --checkpoint / --camera-width / --stitch)."""
     import time
     from eval.episode import controller_sensor
     from panodp_mjx import scene as scene_lib
-    from panodp_mjx.cli import controller_kwargs
     from panodp_mjx.controllers import make
 
     cfg = config_from_args(a)
@@ -861,12 +861,13 @@ def main(a) -> int:
         if a.layout == "bamboo":
             from panodp_mjx import bamboo
             gust = bamboo.make_gust(scfg, a.seed)
-    controller = make(a.controller, **controller_kwargs(a))
+    kwargs = dict(controller_kwargs or {})
+    controller = make(a.controller, **kwargs)
     ev = EvalConfig(speed_mps=a.speed, episode_s=a.episode_s)
     meta = {"scene": a.scene, "layout": a.layout, "agents": world.info.n_drones, "density": a.density,
             "seed": a.seed, "dynamic": a.dynamic, "obstacles": a.obstacles, "controller": a.controller,
             "checkpoint": a.checkpoint, "speed": a.speed, "episode_s": a.episode_s,
-            "camera_width": getattr(a, "camera_width", None), "stitch": getattr(a, "stitch", None)}
+            "camera_width": kwargs.get("camera_width"), "stitch": kwargs.get("stitch")}
     t0 = time.perf_counter()
     if getattr(a, "trajectory", None):
         res = load_trajectory(a.trajectory, world, meta)

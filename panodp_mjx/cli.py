@@ -122,7 +122,7 @@ def cmd_bench(a) -> int:
 
 def cmd_render(a) -> int:
     from eval import render
-    return render.main(a)
+    return render.main(a, controller_kwargs(a))
 
 
 def _add_policy_args(s) -> None:

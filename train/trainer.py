@@ -200,15 +200,15 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
 
 
 def main(args) -> int:
+    seed = getattr(args, "seed", None)
     if args.resume:
         run_dir = args.resume
         cfg_path = os.path.join(run_dir, CONFIG_FILE)
         tc = load_config(cfg_path if os.path.isfile(cfg_path) else args.config)
-        if getattr(args, "seed", None) is not None and args.seed != tc.seed:
-            raise ConfigError(f"--seed {args.seed}: the run in {run_dir} was started with seed {tc.seed}; "
+        if seed is not None and seed != tc.seed:
+            raise ConfigError(f"--seed {seed}: the run in {run_dir} was started with seed {tc.seed}; "
                               "a resumed run keeps its seed")
     else:
-        seed = getattr(args, "seed", None)
         tc = load_config(args.config, None if seed is None else {"seed": seed})
         run_dir = args.out or os.path.join("runs", f"{tc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
     run(tc, run_dir, iters=args.iters, minutes=args.minutes, resume=bool(args.resume),
