@@ -10,7 +10,7 @@ export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.45}
 M=${MINUTES:-8}
 if [ -z "$ITERS" ] && [ -f runs/gpu/train_iter.json ]; then
   ITERS=$(python3 -c "import json; r = json.load(open('runs/gpu/train_iter.json'))
-print(max(20, min(300, int(($M * 60 - 1.5 * r['first_iter_s']) * 0.9 / (${SHARE:-1.8} * r['iter_s_median'])))))")
+print(max(20, min(${MAX_ITERS:-300}, int(($M * 60 - 1.5 * r['first_iter_s']) * 0.9 / (${SHARE:-1.8} * r['iter_s_median'])))))")
 fi
 ITERS=${ITERS:-300}; echo "iterations: $ITERS in at most $M min per variant" | tee $O/train_plan.txt
 for v in ${VARIANTS:-panodp dpd}; do
