@@ -11,8 +11,14 @@ if [ "${GPU_POLICIES:-0}" = 1 ]; then  # the policies bench/gpu_train.sh just tr
     && echo "using runs/gpu/$v/policy"; done
 fi
 if [ "${RENDER:-0}" = 1 ]; then
-  /usr/bin/time -f "render-sim wall %e s" timeout -s INT 150 python3 -m panodp_mjx.cli render --agents 512 \
-    --controller panodp --save-trajectory $O/traj_panodp_n512.npz 2>&1 | grep -v -i warp | tr '\r' '\n' | tail -2
+  # the CPU video's command (docs/BENCHMARKS.md), simulated here; rendered locally with --trajectory
+  /usr/bin/time -f "render-sim wall %e s" timeout -s INT ${T_RENDER:-200} python3 -m panodp_mjx.cli render \
+    --layout circle-swap --agents 512 --density 1 --seed 0 --controller panodp --camera-width 32 --speed 2 \
+    --speedup 10 --pano-every 5 --save-trajectory $O/traj_panodp_n512.npz 2>&1 \
+    | grep -v -i warp | tr '\r' '\n' | tail -4
+  f=$O/traj_panodp_n512.npz  # the device tool returns files up to 16 MiB: split larger ones (cat them back here)
+  [ -f $f ] && [ $(stat -c%s $f) -gt 15000000 ] && split -b 15000000 -d $f $f.part && rm $f
+  ls -la $O/traj_panodp_n512.npz* 2>/dev/null
 fi
 M=${METHODS:-panodp,dpd,dcbf,ramft,cbfaf,hilcbf,dwa,apf,orca,goal}
 n=$(echo $M | tr ',' '\n' | wc -l)

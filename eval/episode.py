@@ -18,7 +18,7 @@ from tqdm.auto import tqdm
 from panodp_mjx import dynamics, env as env_lib, metrics
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.controllers import Controller, make
-from panodp_mjx.provenance import today
+from panodp_mjx.provenance import device_kind, today
 from panodp_mjx.world import World
 
 METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "speed")
@@ -333,7 +333,7 @@ def evaluate(
     std = {k: float(np.std([r[k] for r in per_map])) for k in METRIC_KEYS}
     return {"maps": per_map, "mean": mean, "std": std,
             "config": {"controller": controller_name, "layout": layout, "agents": n_agents, "density": density,
-                       "speed": speed, "maps": maps, "seed": seed, "device": jax.devices()[0].device_kind,
+                       "speed": speed, "maps": maps, "seed": seed, "device": device_kind(),
                        "controller_options": dict(controller_kwargs or {}), "date": today()}}
 
 
