@@ -118,11 +118,33 @@ def run_name(method: str, cfg: RunConfig) -> str:
     return f"{method}__{cfg.key}"
 
 
-def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: DynamicsConfig) -> dict:
-    """What must match for an existing run JSON to count as this run."""
-    return {"agents": cfg.n_agents, "density": cfg.density, "speed": cfg.speed, "maps": maps, "seed": seed,
-            "episode_s": ev.episode_s, "time_factor": ev.time_factor, "max_episode_s": ev.max_episode_s,
-            "margin_m": ev.margin_m, "max_speed_mps": list(dyn.max_speed_mps)}
+LEARNED_METHODS = ("panodp", "dpd")
+
+
+def policy_digest(method: str, controller_kwargs: dict | None = None) -> str | None:
+    """sha1 (12 hex) of the weights a learned method runs (its --checkpoint, else the shipped policy); None for
+    the other methods. Part of the run signature, so a new policy never reuses an old policy's run files."""
+    if method not in LEARNED_METHODS:
+        return None
+    import hashlib
+    from panodp_mjx.policy_controller import shipped_policy_dir
+    ckpt = (controller_kwargs or {}).get("checkpoint") or shipped_policy_dir(method)
+    try:
+        with open(os.path.join(ckpt, "params.msgpack"), "rb") as f:
+            return hashlib.sha1(f.read()).hexdigest()[:12]
+    except OSError:
+        return None
+
+
+def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: DynamicsConfig,
+               policy: str | None = None) -> dict:
+    """What must match for an existing run JSON to count as this run (`policy`: `policy_digest`, learned only)."""
+    sig = {"agents": cfg.n_agents, "density": cfg.density, "speed": cfg.speed, "maps": maps, "seed": seed,
+           "episode_s": ev.episode_s, "time_factor": ev.time_factor, "max_episode_s": ev.max_episode_s,
+           "margin_m": ev.margin_m, "max_speed_mps": list(dyn.max_speed_mps)}
+    if policy is not None:
+        sig["policy"] = policy
+    return sig
 
 
 def _write_json(obj: dict, path: str) -> None:
@@ -168,7 +190,7 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
     """
     from eval import episode
     cache = cache if cache is not None else episode.RolloutCache()
-    sig = _signature(cfg, maps, seed, ev, dyn)
+    sig = _signature(cfg, maps, seed, ev, dyn, policy_digest(method, controller_kwargs))
     path = os.path.join(out_dir, "runs", run_name(method, cfg) + ".json")
     old = _read_json(path)
     if old is not None:
@@ -263,7 +285,7 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
               ev: EvalConfig = EvalConfig(), dyn: DynamicsConfig = DynamicsConfig(),
               controller_kwargs: dict | None = None, progress: bool = True, episode_progress: bool = False,
               shard: tuple[int, int] = (0, 1), title: str = "Stress test (circle swap)",
-              log: Callable[[str], None] = print) -> dict:
+              log: Callable[[str], None] = print, only: Sequence[str] | None = None) -> dict:
     """Runs every (available method) x (configuration) not yet on disk, then writes the tables.
 
     Args:
@@ -273,6 +295,7 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
       controller_kwargs: {method: kwargs for controllers.make} (e.g. {"panodp": {"checkpoint": "..."}}).
       shard: (k, n): run only runs k, k + n, k + 2n, ... of the run list (parallel processes / GPUs on one DIR;
         the tables are written from whatever is on disk).
+      only: configuration keys (`RunConfig.key`, e.g. "N64_rho1_vrand") to run; None = all (`parse_configs`).
     Returns:
       the summary dict (also written to stress_summary.json).
     """
@@ -283,9 +306,10 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
     for m, why in skipped.items():
         log(f"skipping {m}: {why}")
     cfgs = unique_configs(panels)
+    run_cfgs = [c for c in cfgs if only is None or c.key in only]
     # Method-major within a shard, so one process runs all configurations of a method back to back and its
     # RolloutCache compiles once per (method, static scene): the maps and speeds of a configuration share a compile.
-    runs = [(m, c) for c in cfgs for m in available][shard[0]::shard[1]]
+    runs = [(m, c) for c in run_cfgs for m in available][shard[0]::shard[1]]
     runs.sort(key=lambda mc: available.index(mc[0]))
     cache = episode.RolloutCache()
     failed, ran, loaded = {}, [], []
@@ -331,6 +355,18 @@ def parse_methods(s: str | None, default: Sequence[str]) -> list[str]:
     return names
 
 
+def parse_configs(s: str | None, panels) -> list[str] | None:
+    """--configs KEY,KEY,...: configuration keys of `panels` (None = all); unknown keys are refused by name."""
+    if not s:
+        return None
+    keys = [x.strip() for x in s.split(",") if x.strip()]
+    allowed = [c.key for c in unique_configs(panels)]
+    bad = [k for k in keys if k not in allowed]
+    if bad:
+        raise ValueError(f"--configs: unknown configuration(s) {bad}; choose from {', '.join(allowed)}")
+    return keys
+
+
 def _parse_shard(s: str | None) -> tuple[int, int]:
     if not s:
         return 0, 1
@@ -350,16 +386,17 @@ def out_dir_for(a, name: str) -> str:
 
 def stress_main(a) -> int:
     quick = bool(getattr(a, "quick", False))
+    panels = quick_panels() if quick else paper_panels()
     try:
         methods = parse_methods(getattr(a, "methods", None), QUICK_METHODS if quick else ALL_METHODS)
         shard = _parse_shard(getattr(a, "shard", None))
+        only = parse_configs(getattr(a, "configs", None), panels)
     except ValueError as e:
         print(f"panodp bench stress: error: {e}", file=sys.stderr)
         return 2
     maps = getattr(a, "maps", None) or (1 if quick else 3)
     episode_s = getattr(a, "episode_s", None) or (QUICK_EPISODE_S if quick else None)
     ev = EvalConfig(episode_s=episode_s)
-    panels = quick_panels() if quick else paper_panels()
     out = out_dir_for(a, "stress")
     kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in ("panodp", "dpd")
               if getattr(a, f"{m}_checkpoint", None)}
@@ -373,7 +410,7 @@ def stress_main(a) -> int:
           f"episode {'auto' if episode_s is None else f'{episode_s:g} s'}, device {device_kind()}, out {out}")
     summary = run_sweep(panels, methods, out, maps=maps, seed=getattr(a, "seed", None) or 0, ev=ev,
                         controller_kwargs=kwargs, progress=not getattr(a, "quiet", False),
-                        episode_progress=getattr(a, "episode_progress", False), shard=shard,
+                        episode_progress=getattr(a, "episode_progress", False), shard=shard, only=only,
                         title="Stress test (circle swap)" + (" — quick CPU smoke subset, not a result" if quick else ""))
     return 1 if summary["failed"] else 0
 
@@ -398,6 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "(occlusion, default 0)")
     p.add_argument("--episode-s", type=float, default=None, help="stress: episode length (default auto; quick 15)")
     p.add_argument("--shard", default=None, help="stress: K/N, run every N-th run starting at K")
+    p.add_argument("--configs", default=None, help="stress: only these configuration keys, e.g. "
+                   "N64_rho1_vrand,N128_rho1_vrand (default all)")
     p.add_argument("--seeds", type=int, default=None, help="occlusion: number of seeds (default 10; quick 2)")
     p.add_argument("--drones", type=int, default=None, help="occlusion: drones per seed (default 1024)")
     p.add_argument("--horizon", type=int, default=None, help="occlusion: control steps T (default 165)")

@@ -143,6 +143,28 @@ def test_quick_sweep_writes_and_resumes(tmp_path):
     assert stress.run_one("goal", cfg, out, maps=1, ev=EvalConfig(episode_s=0.5), log=logs.append)[1] is False
 
 
+def test_configs_filter_and_policy_signature(tmp_path):
+    panels = stress.paper_panels()
+    assert stress.parse_configs(None, panels) is None
+    assert stress.parse_configs("N64_rho1_vrand, N256_rho1_v3", panels) == ["N64_rho1_vrand", "N256_rho1_v3"]
+    with pytest.raises(ValueError, match="N65_rho1_vrand"):
+        stress.parse_configs("N64_rho1_vrand,N65_rho1_vrand", panels)
+    # only the named configuration runs
+    a, b = stress.RunConfig(8, 0.5, None), stress.RunConfig(8, 1.0, None)
+    tiny = [stress._panel("a", "(a) tiny", "(a) tiny", [(a, "x", "x"), (b, "y", "y")])]
+    s = stress.run_sweep(tiny, ["goal"], str(tmp_path), maps=1, ev=EvalConfig(episode_s=0.5), progress=False,
+                         log=lambda _: None, only=[b.key])
+    assert s["ran"] == ["goal__N8_rho1_vrand"]
+    # learned methods carry their weights' digest; a different checkpoint gives a different one
+    assert stress.policy_digest("goal") is None
+    shipped = stress.policy_digest("panodp")
+    assert shipped is not None and len(shipped) == 12
+    other = tmp_path / "pol"
+    other.mkdir()
+    (other / "params.msgpack").write_bytes(b"not the shipped weights")
+    assert stress.policy_digest("panodp", {"checkpoint": str(other)}) not in (None, shipped)
+
+
 def test_bench_dispatch(monkeypatch):
     called = {}
     monkeypatch.setattr(occlusion, "main", lambda a: called.setdefault("occ", a) and 7)
