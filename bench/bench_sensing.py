@@ -77,13 +77,14 @@ def _random_xyz(rng, n: int) -> np.ndarray:
     return rng.uniform(lo, hi, (n, 3))
 
 
-def train_scene(rng, n_worlds: int, n_drones: int, n_obstacles: int):
+def train_scene(rng, n_worlds: int, n_drones: int, n_obstacles: int, type_cycle=TRAIN_TYPE_CYCLE):
     """W training worlds sharing one model structure: per-world obstacle poses / sizes and drone positions.
 
+    Obstacle j has type ``type_cycle[j % len(type_cycle)]`` ("sphere", "capsule" or "box").
     Returns (model, info, mx_batched, in_axes, d_batched, origin (W,N,3), R_wb (W,N,3,3)).
     """
     start = _random_xyz(rng, n_drones)
-    kinds = [TRAIN_TYPE_CYCLE[j % len(TRAIN_TYPE_CYCLE)] for j in range(n_obstacles)]
+    kinds = [type_cycle[j % len(type_cycle)] for j in range(n_obstacles)]
     obstacles = [_train_obstacle(rng, k, tuple(p)) for k, p in zip(kinds, _random_xyz(rng, n_obstacles))]
     world = build_world(start, start, obstacles)
     m, info = world.model, world.info

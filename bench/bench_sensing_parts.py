@@ -6,20 +6,30 @@ Parts (each jitted alone, vmapped over the W worlds like the full call):
   select    dirs + cones + candidate selection (top_k) of every geom type group
   full K    the whole sense_depth at K candidates (each K in --k)
 
-    python bench/bench_sensing_parts.py [--worlds 128 --res 64 --k 1,16,64] [--json out.json]
+K is per geom type and capped by the type's geom count, so on the mixed layout (27 spheres + 8 drone spheres,
+9 capsules, 9 boxes per world) K > 9 adds sphere candidates only; `--types sphere` makes every obstacle a sphere,
+so the difference between the two layouts prices capsule and box candidates. `--trace DIR` also records a
+jax.profiler trace of the largest-K call (a Perfetto JSON under DIR, kernel times by name: `--summarize DIR`).
+
+    python bench/bench_sensing_parts.py [--worlds 128 --res 64 --k 1,16,64] [--types mixed|sphere] [--json out.json]
+    python bench/bench_sensing_parts.py --summarize DIR      # top kernels of a saved trace
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
+import glob
+import gzip
 import json
+import os
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from bench_sensing import int_list, timed, train_scene  # same folder (python bench/...)
+from bench_sensing import TRAIN_TYPE_CYCLE, int_list, timed, train_scene  # same folder (python bench/...)
 from panodp_mjx import raycast
 from panodp_mjx.config import SensorConfig
 from panodp_mjx.provenance import device_kind, today
@@ -51,6 +61,30 @@ def parts(geoms, sensor):
     return {"dirs": dirs, "cones": cones, "select": select}
 
 
+TYPE_CYCLES = {"mixed": TRAIN_TYPE_CYCLE, "sphere": ("sphere",)}
+
+
+def summarize_trace(trace_dir: str, top: int = 25) -> list:
+    """[(kernel name, total ms, calls)] of the device events in the Perfetto trace(s) under trace_dir."""
+    files = (glob.glob(os.path.join(trace_dir, "**", "perfetto_trace.json.gz"), recursive=True)
+             or glob.glob(os.path.join(trace_dir, "**", "*.trace.json.gz"), recursive=True))
+    if not files:
+        raise SystemExit(f"--summarize {trace_dir}: no *.trace.json.gz / perfetto_trace.json.gz found")
+    total, calls = collections.Counter(), collections.Counter()
+    for f in files:
+        with gzip.open(f, "rt") as fh:
+            events = json.load(fh)
+        events = events.get("traceEvents", events) if isinstance(events, dict) else events
+        for e in events:
+            if e.get("ph") == "X" and "dur" in e and not str(e.get("name", "")).startswith("$"):  # not Python
+                total[e.get("name", "?")] += e["dur"] / 1e3
+                calls[e.get("name", "?")] += 1
+    rows = [(n, ms, calls[n]) for n, ms in total.most_common(top)]
+    for n, ms, c in rows:
+        print(f"{ms:10.3f} ms {c:6d} x  {n[:110]}")
+    return rows
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--worlds", type=int, default=128)
@@ -59,10 +93,17 @@ def main(argv=None) -> int:
     p.add_argument("--res", type=int, default=64)
     p.add_argument("--k", type=int_list, default=[1, 16, 64])
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--types", choices=sorted(TYPE_CYCLES), default="mixed", help="obstacle types of the worlds")
+    p.add_argument("--trace", default=None, metavar="DIR", help="also trace the largest-K call into DIR")
+    p.add_argument("--summarize", default=None, metavar="DIR", help="only print the top kernels of a saved trace")
     p.add_argument("--json", default=None)
     a = p.parse_args(argv)
+    if a.summarize:
+        summarize_trace(a.summarize)
+        return 0
     rng = np.random.default_rng(0)
-    m, info, mx_b, in_axes, d_b, origin, R_wb = train_scene(rng, a.worlds, a.drones, a.obstacles)
+    m, info, mx_b, in_axes, d_b, origin, R_wb = train_scene(rng, a.worlds, a.drones, a.obstacles,
+                                                            TYPE_CYCLES[a.types])
     base = SensorConfig(width=a.res, height=a.res)
     geoms = raycast.SensedGeoms.from_model(m, info, base)
     rays = a.worlds * a.drones * base.n_cams * a.res * a.res
@@ -80,7 +121,17 @@ def main(argv=None) -> int:
     for k in a.k:
         s = dataclasses.replace(base, max_candidates=k)
         measure(f"full K={k}", lambda mx, d, o, R, s=s: raycast.sense_depth(geoms, mx, d, o, R, s))
+    if a.trace:
+        s = dataclasses.replace(base, max_candidates=max(a.k))
+        fn = jax.jit(jax.vmap(lambda mx, d, o, R: raycast.sense_depth(geoms, mx, d, o, R, s),
+                              in_axes=(in_axes, 0, 0, 0)))
+        jax.block_until_ready(fn(mx_b, d_b, origin, R_wb))
+        with jax.profiler.trace(a.trace, create_perfetto_trace=True):
+            for _ in range(3):
+                jax.block_until_ready(fn(mx_b, d_b, origin, R_wb))
+        summarize_trace(a.trace)
     res = {"device": device_kind(), "date": today(), "worlds": a.worlds, "drones": a.drones, "res": a.res,
+           "types": a.types,
            "rays": rays, "groups": {int(g.geom_type): g.size for g in geoms.groups}, "rows": rows}
     if a.json:
         with open(a.json, "w") as f:

@@ -20,4 +20,10 @@ def test_sensing_parts_writes_every_part(tmp_path, monkeypatch):
     assert parts == ["dirs", "cones", "select K=4", "full K=1", "full K=4"]
     assert all(r["ms"] > 0 and r["rays_per_s"] > 0 for r in res["rows"])
     assert res["rays"] == 2 * 2 * 4 * 8 * 8 and res["device"].startswith("cpu")
+    # an all-sphere layout and a profiler trace whose kernel summary is readable
+    trace = tmp_path / "trace"
+    assert bench_sensing_parts.main(["--worlds", "1", "--drones", "2", "--obstacles", "3", "--res", "8", "--k", "2",
+                                     "--repeats", "1", "--types", "sphere", "--trace", str(trace)]) == 0
+    rows = bench_sensing_parts.summarize_trace(str(trace))
+    assert rows and all(ms >= 0 and calls >= 1 and not name.startswith("$") for name, ms, calls in rows)
     sys.modules.pop("bench_sensing_parts", None)
