@@ -8,12 +8,7 @@ source bench/gpu_setup.sh || exit 1
 O=${OUT:-/tmp/out}; mkdir -p $O runs/gpu; date -u +%FT%TZ | tee $O/date.txt
 export PYTHONUNBUFFERED=1
 if [ "${RENDER:-0}" = 1 ]; then
-  /usr/bin/time -f "render-sim wall %e s" timeout -s INT ${T_RENDER:-150} python3 -m panodp_mjx.cli render \
-    --layout circle-swap --agents 512 --density 1 --seed 0 --controller panodp --camera-width 32 --speed 2 \
-    --speedup 10 --pano-every 5 --save-trajectory $O/traj_panodp_n512.npz 2>&1 \
-    | grep -v -i warp | tr '\r' '\n' | tail -4 | tee $O/render_sim.log
-  f=$O/traj_panodp_n512.npz  # the device tool returns files up to 16 MiB: split larger ones (cat them back here)
-  [ -f $f ] && [ $(stat -c%s $f) -gt 15000000 ] && split -b 15000000 -d $f $f.part && rm $f
+  bash bench/gpu_render_sim.sh
   date -u +%FT%TZ | tee -a $O/date.txt
 fi
 if [ -z "$ITERS" ]; then

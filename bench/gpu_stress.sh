@@ -1,6 +1,6 @@
 # One device-tool call: the stress sweep (eval/stress.py), one process per method in parallel on one GPU, resumed
 # from eval/results/stress (copied in first), results -> $OUT/stress. Optional N = 512 render trajectory first;
-# GPU_POLICIES=1 evaluates the policies gpu_train.sh left on this warm machine.
+# GPU_POLICIES=1 evaluates the policies gpu_train.sh left on this warm machine. Everything is bundled ($OUT/bundle.tgz).
 #   T=500 RENDER=1 GPU_POLICIES=1 METHODS=dcbf,apf,... bash bench/gpu_stress.sh
 source bench/gpu_setup.sh || exit 1
 O=${OUT:-/tmp/out}; mkdir -p $O/stress
@@ -11,14 +11,7 @@ if [ "${GPU_POLICIES:-0}" = 1 ]; then  # the policies bench/gpu_train.sh just tr
     && echo "using runs/gpu/$v/policy"; done
 fi
 if [ "${RENDER:-0}" = 1 ]; then
-  # the CPU video's command (docs/BENCHMARKS.md), simulated here; rendered locally with --trajectory
-  /usr/bin/time -f "render-sim wall %e s" timeout -s INT ${T_RENDER:-200} python3 -m panodp_mjx.cli render \
-    --layout circle-swap --agents 512 --density 1 --seed 0 --controller panodp --camera-width 32 --speed 2 \
-    --speedup 10 --pano-every 5 --save-trajectory $O/traj_panodp_n512.npz 2>&1 \
-    | grep -v -i warp | tr '\r' '\n' | tail -4
-  f=$O/traj_panodp_n512.npz  # the device tool returns files up to 16 MiB: split larger ones (cat them back here)
-  [ -f $f ] && [ $(stat -c%s $f) -gt 15000000 ] && split -b 15000000 -d $f $f.part && rm $f
-  ls -la $O/traj_panodp_n512.npz* 2>/dev/null
+  bash bench/gpu_render_sim.sh
 fi
 M=${METHODS:-panodp,dpd,dcbf,ramft,cbfaf,hilcbf,dwa,apf,orca,goal}
 n=$(echo $M | tr ',' '\n' | wc -l)
@@ -29,3 +22,4 @@ done
 wait
 python3 -m eval.stress stress --out $O/stress --methods $M --tables-only 2>&1 | grep -v -i warp | tail -3
 grep -h "SR\|FAILED" $O/stress_shard*.log | grep -v -i warp | tail -40
+KEEP="traj_panodp_n512.npz*" bash bench/gpu_pack.sh  # the device tool returns at most 8 files: one bundle
