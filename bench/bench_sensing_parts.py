@@ -110,22 +110,23 @@ def main(argv=None) -> int:
     rows = []
 
     def measure(name, fn):
-        t = timed(jax.jit(jax.vmap(fn, in_axes=(in_axes, 0, 0, 0))), mx_b, d_b, origin, R_wb, repeats=a.repeats)
+        """Times fn vmapped over the worlds; returns the compiled (warm) function."""
+        fn = jax.jit(jax.vmap(fn, in_axes=(in_axes, 0, 0, 0)))
+        t = timed(fn, mx_b, d_b, origin, R_wb, repeats=a.repeats)
         rows.append({"part": name, "ms": 1e3 * t.median_s, "compile_s": t.compile_s,
                      "rays_per_s": rays / t.median_s})
         print(f"  {name:<12} {1e3 * t.median_s:9.3f} ms  (compile {t.compile_s:.1f} s)", flush=True)
+        return fn
 
     k0 = dataclasses.replace(base, max_candidates=max(a.k))
     for name, fn in parts(geoms, k0).items():
         measure(f"{name} K={k0.max_candidates}" if name == "select" else name, fn)
+    full = {}
     for k in a.k:
         s = dataclasses.replace(base, max_candidates=k)
-        measure(f"full K={k}", lambda mx, d, o, R, s=s: raycast.sense_depth(geoms, mx, d, o, R, s))
+        full[k] = measure(f"full K={k}", lambda mx, d, o, R, s=s: raycast.sense_depth(geoms, mx, d, o, R, s))
     if a.trace:
-        s = dataclasses.replace(base, max_candidates=max(a.k))
-        fn = jax.jit(jax.vmap(lambda mx, d, o, R: raycast.sense_depth(geoms, mx, d, o, R, s),
-                              in_axes=(in_axes, 0, 0, 0)))
-        jax.block_until_ready(fn(mx_b, d_b, origin, R_wb))
+        fn = full[max(a.k)]  # already compiled and warm
         with jax.profiler.trace(a.trace, create_perfetto_trace=True):
             for _ in range(3):
                 jax.block_until_ready(fn(mx_b, d_b, origin, R_wb))
