@@ -127,10 +127,10 @@ def policy_digest(method: str, controller_kwargs: dict | None = None) -> str | N
     if method not in LEARNED_METHODS:
         return None
     import hashlib
-    from panodp_mjx.policy_controller import shipped_policy_dir
-    ckpt = (controller_kwargs or {}).get("checkpoint") or shipped_policy_dir(method)
+    from panodp_mjx.policy_controller import policy_dir
     try:
-        with open(os.path.join(ckpt, "params.msgpack"), "rb") as f:
+        with open(os.path.join(policy_dir(method, (controller_kwargs or {}).get("checkpoint")), "params.msgpack"),
+                  "rb") as f:
             return hashlib.sha1(f.read()).hexdigest()[:12]
     except OSError:
         return None
@@ -398,7 +398,7 @@ def stress_main(a) -> int:
     episode_s = getattr(a, "episode_s", None) or (QUICK_EPISODE_S if quick else None)
     ev = EvalConfig(episode_s=episode_s)
     out = out_dir_for(a, "stress")
-    kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in ("panodp", "dpd")
+    kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in LEARNED_METHODS
               if getattr(a, f"{m}_checkpoint", None)}
     if getattr(a, "tables_only", False):
         md, tex = write_tables(out, panels, methods, _read_json(os.path.join(out, "stress_summary.json")),

@@ -20,6 +20,11 @@ def shipped_policy_dir(variant: str) -> str:
     return os.path.join(ASSETS, variant)
 
 
+def policy_dir(variant: str, checkpoint: str | None = None) -> str:
+    """The policy directory a `variant` controller loads: `checkpoint` if given, else the shipped policy."""
+    return checkpoint or shipped_policy_dir(variant)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class PolicyController:
     """Runs the shared policy on every drone from its own panorama (or forward image) and state vector."""
@@ -70,7 +75,7 @@ def with_stitch(ctrl: PolicyController, mode: str) -> PolicyController:
 def _factory(variant: str):
     def make(checkpoint: str | None = None, camera_width: int | None = None,
              stitch: str | None = None) -> PolicyController:
-        path = checkpoint or shipped_policy_dir(variant)
+        path = policy_dir(variant, checkpoint)
         if not os.path.isdir(path):
             raise ConfigError(f"--checkpoint: {path} does not exist (no shipped {variant} policy; train one with "
                               f"`panodp train --config {variant}` and pass --checkpoint RUN/policy)")
