@@ -164,7 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(fn=cmd_eval)
 
     s = sub.add_parser("train", help="train a policy by back-propagation through MJX")
-    s.add_argument("--config", required=True, help="config name in train/configs or a YAML path")
+    s.add_argument("--config", default=None, help="config name in train/configs or a YAML path "
+                   "(required unless --resume, which reads the run directory's config.yaml)")
     s.add_argument("--out", default=None, help="run directory (checkpoints, log, curves)")
     s.add_argument("--iters", type=int, default=None, help="stop after this many iterations in total")
     s.add_argument("--minutes", type=float, default=None, help="stop after this many wall minutes")

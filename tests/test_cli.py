@@ -43,3 +43,17 @@ def test_train_seed_sets_new_runs_and_is_refused_on_resume_with_another(tmp_path
     resume = cli.build_parser().parse_args(["train", "--config", "panodp_cpu", "--resume", str(tmp_path), "--seed", "4"])
     with pytest.raises(ConfigError, match="started with seed 3; a resumed run keeps its seed"):
         trainer.main(resume)
+
+
+def test_train_resume_reads_the_run_config_without_config_and_a_new_run_needs_one(tmp_path):
+    from panodp_mjx.errors import ConfigError
+    from train import trainer
+    parse = cli.build_parser().parse_args
+    with pytest.raises(ConfigError, match="--config NAME_OR_PATH is required for a new run"):
+        trainer.main(parse(["train", "--out", str(tmp_path / "new")]))
+    with pytest.raises(ConfigError, match="no config.yaml there; pass --config"):
+        trainer.main(parse(["train", "--resume", str(tmp_path)]))
+    # With the run's config.yaml present, --resume alone loads it (the seed check below reads its seed).
+    trainer._write_yaml(trainer.load_config("panodp_cpu", {"seed": 3}), str(tmp_path / trainer.CONFIG_FILE))
+    with pytest.raises(ConfigError, match="started with seed 3"):
+        trainer.main(parse(["train", "--resume", str(tmp_path), "--seed", "4"]))

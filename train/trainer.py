@@ -204,11 +204,15 @@ def main(args) -> int:
     if args.resume:
         run_dir = args.resume
         cfg_path = os.path.join(run_dir, CONFIG_FILE)
+        if not os.path.isfile(cfg_path) and not args.config:
+            raise ConfigError(f"--resume {run_dir}: no {CONFIG_FILE} there; pass --config NAME_OR_PATH")
         tc = load_config(cfg_path if os.path.isfile(cfg_path) else args.config)
         if seed is not None and seed != tc.seed:
             raise ConfigError(f"--seed {seed}: the run in {run_dir} was started with seed {tc.seed}; "
                               "a resumed run keeps its seed")
     else:
+        if not args.config:
+            raise ConfigError("panodp train: --config NAME_OR_PATH is required for a new run (or --resume DIR)")
         tc = load_config(args.config, None if seed is None else {"seed": seed})
         run_dir = args.out or os.path.join("runs", f"{tc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
     run(tc, run_dir, iters=args.iters, minutes=args.minutes, resume=bool(args.resume),
