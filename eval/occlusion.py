@@ -333,8 +333,9 @@ def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionConfi
 # Study driver, tables, plot.
 
 
-def _signature(cfg: OcclusionConfig, veer: VeerConfig) -> dict:
-    return {"n_drones": cfg.n_drones, "drones_per_world": cfg.drones_per_world, "horizon": cfg.horizon,
+def _signature(cfg: OcclusionConfig, veer: VeerConfig, policy: str | None = None) -> dict:
+    """What must match for a run file to count (`policy`: `stress.policy_digest` of a learned method's weights)."""
+    return {**({"policy": policy} if policy is not None else {}),"n_drones": cfg.n_drones, "drones_per_world": cfg.drones_per_world, "horizon": cfg.horizon,
             "seeds": cfg.seeds, "first_seed": cfg.first_seed, "max_obstacles": cfg.max_obstacles,
             "group_size": list(cfg.scene.train_group_size), "mirror": True, "veer": dataclasses.asdict(veer)}
 
@@ -352,7 +353,7 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
     """
     from tqdm.auto import tqdm
     from eval.episode import controller_sensor
-    from eval.stress import _read_json, _write_json
+    from eval.stress import _read_json, _write_json, policy_digest
     from panodp_mjx.provenance import device_kind, now, today
     from panodp_mjx.controllers import make
     os.makedirs(os.path.join(out_dir, "runs"), exist_ok=True)
@@ -377,12 +378,13 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
     for m, mode, cond, cams in todo:
         path = os.path.join(out_dir, "runs", f"{m}__{mode}__{cond}.json")
         old = _read_json(path)
-        if old is not None and old.get("signature") == sig:
+        sig_m = _signature(cfg, veer, policy_digest(m, (controller_kwargs or {}).get(m)))
+        if old is not None and old.get("signature") == sig_m:
             bar.update(cfg.seeds * B(mode))
         else:
             bar.set_postfix_str(f"{m} {mode} {cond}")
             r = run_condition(ctrls[m], mode, cams, cfg, veer, progress=lambda: bar.update(1))
-            old = {"method": m, "mode": mode, "condition": cond, "failed_cams": list(cams), "signature": sig, **r,
+            old = {"method": m, "mode": mode, "condition": cond, "failed_cams": list(cams), "signature": sig_m, **r,
                    "device": device_kind(), "date": today(), "written": now()}
             _write_json(old, path)
             msg = f"{m} {mode:6s} {cond:6s}: SR {100 * r['sr_mean']:.1f} ± {100 * r['sr_std']:.1f} %"

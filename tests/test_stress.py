@@ -258,3 +258,29 @@ def test_occlusion_report_and_plot(tmp_path):
     assert "0.50 [" in md  # one right, one left pass
     path = occlusion.plot(summary, str(tmp_path / "occ.png"))
     assert os.path.getsize(path) > 1000
+
+
+def test_occlusion_reruns_a_learned_method_when_its_weights_change(tmp_path, monkeypatch):
+    from panodp_mjx.controllers import make
+    calls = []
+
+    def fake_condition(ctrl, mode, cams, cfg, veer, progress=None):
+        calls.append(mode)
+        return {"sr_mean": 0.5, "sr_std": 0.0, "arrival_mean": 0.5, "wall_s": 0.0}
+
+    monkeypatch.setattr(occlusion, "run_condition", fake_condition)
+    pol = {}
+    for name in ("a", "b"):
+        pol[name] = tmp_path / name
+        pol[name].mkdir()
+        (pol[name] / "params.msgpack").write_bytes(name.encode())
+    out = str(tmp_path / "occ")
+    study = lambda p: occlusion.run_study(["panodp"], out, controllers={"panodp": make("goal")},
+                                          controller_kwargs={"panodp": {"checkpoint": str(p)}},
+                                          progress=False, log=lambda _: None)
+    study(pol["a"])
+    assert calls == ["multi", "single"]  # a camera-less stand-in: only the 'none' condition, both modes
+    study(pol["a"])
+    assert len(calls) == 2  # same weights: the run files are reused
+    study(pol["b"])
+    assert len(calls) == 4  # other weights: both runs again
