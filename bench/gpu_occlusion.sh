@@ -16,8 +16,8 @@ for m in $(echo ${METHODS:-panodp,dpd,orca,dcbf,hilcbf,goal} | tr ',' ' '); do
     --horizon 165 --out $O/occlusion --quiet > $O/occlusion_$m.log 2>&1 &
 done
 wait
-# the per-method processes each wrote the summary of their own method; one pass over all run files rewrites it
-timeout 120 python3 -m eval.stress occlusion --methods ${METHODS:-panodp,dpd,orca,dcbf,hilcbf,goal} --seeds ${SEEDS:-10} \
+# the per-method processes each wrote the summary of their own method; one pass over the run files (no compute) rewrites it
+python3 -m eval.stress occlusion --tables-only --methods ${METHODS:-panodp,dpd,orca,dcbf,hilcbf,goal} --seeds ${SEEDS:-10} \
   --drones 1024 --horizon 165 --out $O/occlusion --quiet > $O/occlusion_summary.log 2>&1
 echo "occlusion wall $(( $(date +%s) - t0 )) s ($(nvidia-smi --query-gpu=name --format=csv,noheader), $(date -u +%F))" \
   | tee $O/occlusion_wall.txt

@@ -342,8 +342,11 @@ def _signature(cfg: OcclusionConfig, veer: VeerConfig, policy: str | None = None
 
 def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = OcclusionConfig(),
               veer: VeerConfig = VeerConfig(), controllers: dict | None = None, controller_kwargs: dict | None = None,
-              progress: bool = True, log: Callable[[str], None] = print) -> dict:
+              progress: bool = True, log: Callable[[str], None] = print, tables_only: bool = False) -> dict:
     """Runs every method x mode x camera condition not yet on disk; writes the summary, Markdown and PNG.
+
+    With tables_only=True nothing is computed: the summary, Markdown and PNG are rewritten from the run files
+    present (conditions without one are left out), e.g. after parallel per-method processes.
 
     Args:
       methods: controller names (`panodp` for the paper's study; any controller works, one without cameras runs
@@ -381,6 +384,8 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
         sig_m = _signature(cfg, veer, policy_digest(m, (controller_kwargs or {}).get(m)))
         if old is not None and old.get("signature") == sig_m:
             bar.update(cfg.seeds * B(mode))
+        elif tables_only:
+            continue
         else:
             bar.set_postfix_str(f"{m} {mode} {cond}")
             r = run_condition(ctrls[m], mode, cams, cfg, veer, progress=lambda: bar.update(1))
@@ -511,7 +516,8 @@ def main(a) -> int:
               if getattr(a, f"{m}_checkpoint", None)}
     print(f"occlusion study: methods {', '.join(methods)}, {cfg.seeds} seeds x {cfg.n_worlds * cfg.drones_per_world} "
           f"drones, T = {cfg.horizon}, out {out}")
-    summary = run_study(methods, out, cfg, controller_kwargs=kwargs, progress=not getattr(a, "quiet", False))
+    summary = run_study(methods, out, cfg, controller_kwargs=kwargs, progress=not getattr(a, "quiet", False),
+                        tables_only=bool(getattr(a, "tables_only", False)))
     if not summary["results"]:
         print("occlusion study: nothing ran (no available method; see the messages above). A trained policy is "
               "expected under assets/policies/<variant>/ or via --panodp-checkpoint.")

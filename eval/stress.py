@@ -444,7 +444,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--panodp-checkpoint", default=None, help="policy directory for panodp (default: shipped)")
     p.add_argument("--dpd-checkpoint", default=None, help="policy directory for dpd (default: shipped)")
     p.add_argument("--episode-progress", action="store_true", help="stress: per-episode progress bars")
-    p.add_argument("--tables-only", action="store_true", help="stress: only (re)write the tables from DIR's run files")
+    p.add_argument("--tables-only", action="store_true", help="only (re)write the tables (stress) / the summary, "
+                   "Markdown and plot (occlusion) from DIR's run files; nothing is computed")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     return p
 

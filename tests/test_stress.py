@@ -282,5 +282,14 @@ def test_occlusion_reruns_a_learned_method_when_its_weights_change(tmp_path, mon
     assert calls == ["multi", "single"]  # a camera-less stand-in: only the 'none' condition, both modes
     study(pol["a"])
     assert len(calls) == 2  # same weights: the run files are reused
+    only = occlusion.run_study(["panodp"], out, controllers={"panodp": make("goal")}, progress=False,
+                               controller_kwargs={"panodp": {"checkpoint": str(pol["b"])}}, log=lambda _: None,
+                               tables_only=True)
+    assert len(calls) == 2 and only["results"] == {}  # tables only: nothing computed, b's runs are not on disk
     study(pol["b"])
     assert len(calls) == 4  # other weights: both runs again
+    only = occlusion.run_study(["panodp"], out, controllers={"panodp": make("goal")}, progress=False,
+                               controller_kwargs={"panodp": {"checkpoint": str(pol["b"])}}, log=lambda _: None,
+                               tables_only=True)
+    assert len(calls) == 4 and set(only["results"]["panodp"]) == {"multi", "single"}
+    assert os.path.isfile(os.path.join(out, "occlusion.md"))
