@@ -270,9 +270,11 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
             "obstacle state; PanoDP / DPD† use onboard depth only.", ""]
     if summary and summary.get("skipped"):
         head += ["Not run: " + "; ".join(f"`{m}` ({why})" for m, why in summary["skipped"].items()), ""]
-    timing_cols = panels[0][1].columns
-    timing = ["", f"**Wall seconds per episode ({panels[0][1].title_md}; includes JIT compile)**", "",
-              tables.render_timing_markdown(res, timing_cols, methods=shown)]
+    all_cols = [tables.Column(c.key, c.key, c.key) for c in cfgs]
+    timing = ["", "**SR / arrival (%), mean over maps, every configuration** (arrival: reached the goal within "
+              "the episode, collided or not)", "", tables.render_sr_arrival_markdown(res, all_cols, methods=shown),
+              "", "**Wall seconds per episode (includes JIT compile; device as in the run files)**", "",
+              tables.render_timing_markdown(res, all_cols, methods=shown)]
     md_path, tex_path = os.path.join(out_dir, "stress_table.md"), os.path.join(out_dir, "stress_table.tex")
     with open(md_path, "w") as f:
         f.write("\n".join(head) + "\n" + md + "\n".join(timing))

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Iterable, Mapping, Sequence
+from typing import Callable, Iterable, Mapping, Sequence
 
 
 @dataclasses.dataclass(frozen=True)
@@ -229,17 +229,37 @@ def render_latex(results: Mapping, panels: Sequence[Panel], methods: Sequence[st
     return "\n".join(out) + "\n"
 
 
-def render_timing_markdown(results: Mapping, columns: Sequence[Column], methods: Sequence[str] | None = None,
-                           key: str = "episode_wall_s", labels: Mapping[str, str] | None = None) -> str:
-    """A Markdown table of mean wall seconds per episode (`key` of each run result) per method and column."""
+def render_value_markdown(results: Mapping, columns: Sequence[Column], value: Callable[[Mapping], str | None],
+                          methods: Sequence[str] | None = None, labels: Mapping[str, str] | None = None) -> str:
+    """A Markdown table of one value per method and column: value(run result) -> cell text (None or a missing
+    run: "–")."""
     labels = {**METHOD_LABELS_MD, **(labels or {})}
     names = list(methods) if methods is not None else list(results)
     lines = ["| Method | " + " | ".join(c.md for c in columns) + " |", "| --- |" + " ---: |" * len(columns)]
     for m in names:
-        vals = []
+        cells = []
         for c in columns:
-            r = results.get(m, {}).get(c.key) or {}
-            v = r.get(key)
-            vals.append(f"{v:.1f}" if _finite(v) else "–")
-        lines.append(f"| {labels.get(m, m)} | " + " | ".join(vals) + " |")
+            r = results.get(m, {}).get(c.key)
+            v = value(r) if r else None
+            cells.append(v if v is not None else "–")
+        lines.append(f"| {labels.get(m, m)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def render_timing_markdown(results: Mapping, columns: Sequence[Column], methods: Sequence[str] | None = None,
+                           key: str = "episode_wall_s", labels: Mapping[str, str] | None = None) -> str:
+    """A Markdown table of mean wall seconds per episode (`key` of each run result) per method and column."""
+    def wall(r):
+        v = r.get(key)
+        return f"{v:.1f}" if _finite(v) else None
+    return render_value_markdown(results, columns, wall, methods, labels)
+
+
+def render_sr_arrival_markdown(results: Mapping, columns: Sequence[Column], methods: Sequence[str] | None = None,
+                               labels: Mapping[str, str] | None = None) -> str:
+    """A Markdown table of "SR / arrival" (%, means over maps) per method and column."""
+    def sr_arr(r):
+        m = r.get("mean", {})
+        sr, arr = m.get("sr"), m.get("arrival")
+        return f"{100 * sr:.1f} / {100 * arr:.1f}" if _finite(sr) and _finite(arr) else None
+    return render_value_markdown(results, columns, sr_arr, methods, labels)

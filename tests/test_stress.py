@@ -73,6 +73,19 @@ def test_markdown_and_latex_mark_placement():
     assert r"\multicolumn{7}{c}{\textbf{(a) test}} \\" in lines
 
 
+def test_sr_arrival_and_timing_tables():
+    res = {"dcbf": {"c1": {"mean": {"sr": 0.912, "arrival": 0.5}, "episode_wall_s": 12.34}},
+           "goal": {"c2": {"mean": {"sr": 0.0, "arrival": float("nan")}, "episode_wall_s": 3.0}}}
+    md = tables.render_sr_arrival_markdown(res, PANEL.columns, methods=["dcbf", "goal", "apf"])
+    rows = md.strip().split("\n")
+    assert rows[0] == "| Method | N=1 | N=2 |"
+    assert rows[2] == "| D-CBF | 91.2 / 50.0 | – |"
+    assert rows[3] == "| Goal, no avoidance (ref.) | – | – |"  # a non-finite arrival is not printed as a number
+    assert rows[4] == "| APF-CPP | – | – |"
+    t = tables.render_timing_markdown(res, PANEL.columns, methods=["dcbf", "goal"]).strip().split("\n")
+    assert t[2] == "| D-CBF | 12.3 | – |" and t[3] == "| Goal, no avoidance (ref.) | – | 3.0 |"
+
+
 def test_latex_panels_of_different_widths_pad():
     p2 = tables.Panel("(b)", "(b)", (tables.Column("c1", "x", "x"),))
     tex = tables.render_latex({"dcbf": {"c1": _res(0.8, 0.1, 3.0)}}, [PANEL, p2])
