@@ -12,13 +12,13 @@ if [ "${GPU_POLICIES:-0}" = 1 ]; then
 fi
 t0=$(date +%s)
 for m in $(echo ${METHODS:-panodp,dpd,orca,dcbf,hilcbf,goal} | tr ',' ' '); do
-  timeout -s INT ${T:-480} python3 -m eval.stress occlusion --methods $m --seeds ${SEEDS:-10} --drones 1024 \
+  timeout -s INT ${T:-480} python3 -m eval.stress occlusion --methods $m --seeds ${SEEDS:-10} --drones ${DRONES:-1024} \
     --horizon 165 --out $O/occlusion --quiet > $O/occlusion_$m.log 2>&1 &
 done
 wait
 # the per-method processes each wrote the summary of their own method; one pass over the run files (no compute) rewrites it
 python3 -m eval.stress occlusion --tables-only --methods ${METHODS:-panodp,dpd,orca,dcbf,hilcbf,goal} --seeds ${SEEDS:-10} \
-  --drones 1024 --horizon 165 --out $O/occlusion --quiet > $O/occlusion_summary.log 2>&1
+  --drones ${DRONES:-1024} --horizon 165 --out $O/occlusion --quiet > $O/occlusion_summary.log 2>&1
 echo "occlusion wall $(( $(date +%s) - t0 )) s ($(nvidia-smi --query-gpu=name --format=csv,noheader), $(date -u +%F))" \
   | tee $O/occlusion_wall.txt
 grep -v -i warp $O/occlusion_summary.log | tail -30

@@ -15,7 +15,7 @@ if [ "${RENDER:-0}" = 1 ]; then
   bash bench/gpu_render_sim.sh
 fi
 M=${METHODS:-panodp,dpd,dcbf,ramft,cbfaf,hilcbf,dwa,apf,orca,goal}
-t0=$(date +%s); ls $O/stress/runs 2>/dev/null | wc -l > $O/stress_runs_before.txt
+t0=$(date +%s); ls $O/stress/runs/*.json 2>/dev/null | wc -l > $O/stress_runs_before.txt
 n=$(echo $M | tr ',' '\n' | wc -l)
 for k in $(seq 0 $((n - 1))); do
   timeout -s INT ${T:-480} python3 -m eval.stress stress --out $O/stress --methods $M --shard $k/$n --quiet ${CONFIGS:+--configs $CONFIGS} \
@@ -23,7 +23,7 @@ for k in $(seq 0 $((n - 1))); do
 done
 wait
 echo "sweep wall $(( $(date +%s) - t0 )) s for methods $M, ${CONFIGS:-all} configs, $(cat $O/stress_runs_before.txt) run files before," \
-  "$(ls $O/stress/runs | wc -l) after ($(nvidia-smi --query-gpu=name --format=csv,noheader), $(date -u +%F))" | tee $O/sweep_wall.txt
+  "$(ls $O/stress/runs/*.json | wc -l) after ($(nvidia-smi --query-gpu=name --format=csv,noheader), $(date -u +%F))" | tee $O/sweep_wall.txt
 python3 -m eval.stress stress --out $O/stress --methods $M --tables-only 2>&1 | grep -v -i warp | tail -3
 grep -h "SR\|FAILED" $O/stress_shard*.log | grep -v -i warp | tail -40
 KEEP="traj_panodp_n512.npz*" bash bench/gpu_pack.sh  # the device tool returns at most 8 files: one bundle
