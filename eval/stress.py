@@ -207,9 +207,13 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
         if prev is not None and prev.get("signature") == sig:
             rows[m] = prev["row"]
     missing = [m for m in range(maps) if m not in rows]
-    # Missing maps run together (one vmapped rollout) when they are contiguous, as they are unless a run was cut
-    # between partial files; otherwise one by one.
-    groups = [missing] if missing and missing == list(range(missing[0], missing[-1] + 1)) else [[m] for m in missing]
+    # On an accelerator missing maps run together (one vmapped rollout) when they are contiguous, as they are unless
+    # a run was cut between partial files. On the CPU `evaluate` runs maps one after another anyway, so each map is
+    # its own call and its partial file is written as soon as it finishes (an interrupted run loses one map at most).
+    import jax
+    batched = jax.default_backend() != "cpu"
+    contiguous = bool(missing) and missing == list(range(missing[0], missing[-1] + 1))
+    groups = [missing] if batched and contiguous else [[m] for m in missing]
     for group in groups:
         r = episode.evaluate(method, n_agents=cfg.n_agents, density=cfg.density, speed=cfg.speed, maps=len(group),
                              seed=seed + group[0], dyn=dyn, ev=ev, controller_kwargs=controller_kwargs,

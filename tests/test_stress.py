@@ -306,3 +306,27 @@ def test_occlusion_reruns_a_learned_method_when_its_weights_change(tmp_path, mon
                                tables_only=True)
     assert len(calls) == 4 and set(only["results"]["panodp"]) == {"multi", "single"}
     assert os.path.isfile(os.path.join(out, "occlusion.md"))
+
+
+def test_an_interrupted_cpu_run_keeps_its_finished_maps(tmp_path, monkeypatch):
+    from eval import episode
+    cfg = stress.RunConfig(8, 0.5, None)
+    ev = EvalConfig(episode_s=0.5)
+    real, calls = episode.evaluate, []
+
+    def dies_on_second_map(*a, **k):
+        calls.append((k["seed"], k["maps"]))
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(episode, "evaluate", dies_on_second_map)
+    with pytest.raises(KeyboardInterrupt):
+        stress.run_one("goal", cfg, str(tmp_path), maps=3, ev=ev, log=lambda _: None)
+    assert calls == [(0, 1), (1, 1)]  # on the CPU one map per call
+    part = sorted(os.listdir(tmp_path / "runs" / "partial"))
+    assert part == ["goal__N8_rho0.5_vrand__map0.json"]
+    calls.clear()
+    monkeypatch.setattr(episode, "evaluate", lambda *a, **k: calls.append((k["seed"], k["maps"])) or real(*a, **k))
+    r, ran = stress.run_one("goal", cfg, str(tmp_path), maps=3, ev=ev, log=lambda _: None)
+    assert ran and calls == [(1, 1), (2, 1)] and [m["seed"] for m in r["maps"]] == [0, 1, 2]
