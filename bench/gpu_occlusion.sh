@@ -6,19 +6,15 @@ source bench/gpu_setup.sh || exit 1
 O=${OUT:-/tmp/out}; mkdir -p $O/occlusion
 export PYTHONUNBUFFERED=1
 cp -r eval/results/occlusion/. $O/occlusion/ 2>/dev/null
-if [ "${GPU_POLICIES:-0}" = 1 ]; then
-  for v in panodp dpd; do [ -f runs/gpu/$v/policy/params.msgpack ] && cp runs/gpu/$v/policy/* assets/policies/$v/ \
-    && echo "using runs/gpu/$v/policy"; done
-fi
+M=${METHODS:-panodp,dpd,orca,dcbf,hilcbf,goal}
+study="--seeds ${SEEDS:-10} --drones ${DRONES:-1024} --horizon 165 --out $O/occlusion --quiet"
 t0=$(date +%s)
-for m in $(echo ${METHODS:-panodp,dpd,orca,dcbf,hilcbf,goal} | tr ',' ' '); do
-  timeout -s INT ${T:-480} python3 -m eval.stress occlusion --methods $m --seeds ${SEEDS:-10} --drones ${DRONES:-1024} \
-    --horizon 165 --out $O/occlusion --quiet > $O/occlusion_$m.log 2>&1 &
+for m in $(echo $M | tr ',' ' '); do
+  timeout -s INT ${T:-480} python3 -m eval.stress occlusion --methods $m $study > $O/occlusion_$m.log 2>&1 &
 done
 wait
 # the per-method processes each wrote the summary of their own method; one pass over the run files (no compute) rewrites it
-python3 -m eval.stress occlusion --tables-only --methods ${METHODS:-panodp,dpd,orca,dcbf,hilcbf,goal} --seeds ${SEEDS:-10} \
-  --drones ${DRONES:-1024} --horizon 165 --out $O/occlusion --quiet > $O/occlusion_summary.log 2>&1
+python3 -m eval.stress occlusion --tables-only --methods $M $study > $O/occlusion_summary.log 2>&1
 echo "occlusion wall $(( $(date +%s) - t0 )) s ($(nvidia-smi --query-gpu=name --format=csv,noheader), $(date -u +%F))" \
   | tee $O/occlusion_wall.txt
 grep -v -i warp $O/occlusion_summary.log | tail -30

@@ -5,4 +5,9 @@
   --target /tmp/site .whl/*.whl > /tmp/pip.log 2>&1 && touch /tmp/site/.installed; } || { tail -5 /tmp/pip.log; return 1; }
 export PYTHONPATH=/tmp/site:$PWD
 export XLA_PYTHON_CLIENT_PREALLOCATE=false
+# GPU_POLICIES=1: the policies bench/gpu_train.sh trained on this warm machine replace the shipped ones (evaluations).
+if [ "${GPU_POLICIES:-0}" = 1 ]; then
+  for v in panodp dpd; do [ -f runs/gpu/$v/policy/params.msgpack ] && cp runs/gpu/$v/policy/* assets/policies/$v/ \
+    && echo "using runs/gpu/$v/policy"; done
+fi
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader

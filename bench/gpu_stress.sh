@@ -7,10 +7,6 @@ source bench/gpu_setup.sh || exit 1
 O=${OUT:-/tmp/out}; mkdir -p $O/stress
 export PYTHONUNBUFFERED=1
 [ "${FRESH:-0}" = 1 ] || cp -r eval/results/stress/. $O/stress/ 2>/dev/null
-if [ "${GPU_POLICIES:-0}" = 1 ]; then  # the policies bench/gpu_train.sh just trained on this warm machine
-  for v in panodp dpd; do [ -f runs/gpu/$v/policy/params.msgpack ] && cp runs/gpu/$v/policy/* assets/policies/$v/ \
-    && echo "using runs/gpu/$v/policy"; done
-fi
 if [ "${RENDER:-0}" = 1 ]; then
   bash bench/gpu_render_sim.sh
 fi

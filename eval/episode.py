@@ -264,6 +264,11 @@ def run_episodes(
     return out
 
 
+def batch_maps_by_default() -> bool:
+    """`evaluate`'s batch_maps default: maps of a run share one vmapped rollout on accelerators, not on the CPU."""
+    return jax.default_backend() != "cpu"
+
+
 def evaluate(
     controller_name: str,
     n_agents: int = 64,
@@ -312,7 +317,7 @@ def evaluate(
     seeds = [seed + m for m in range(maps)]
     envs = [_make_env(w, controller, dyn, ev, None, failed_cams, g) for w, g in zip(worlds, gusts)]
     if batch_maps is None:
-        batch_maps = jax.default_backend() != "cpu"
+        batch_maps = batch_maps_by_default()
     shared = shared_env(envs) if batch_maps and maps > 1 and all(g is None for g in gusts) else None
     batchable = shared is not None
     if batchable:

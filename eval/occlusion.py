@@ -335,9 +335,10 @@ def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionConfi
 
 def _signature(cfg: OcclusionConfig, veer: VeerConfig, policy: str | None = None) -> dict:
     """What must match for a run file to count (`policy`: `stress.policy_digest` of a learned method's weights)."""
-    return {**({"policy": policy} if policy is not None else {}),"n_drones": cfg.n_drones, "drones_per_world": cfg.drones_per_world, "horizon": cfg.horizon,
-            "seeds": cfg.seeds, "first_seed": cfg.first_seed, "max_obstacles": cfg.max_obstacles,
-            "group_size": list(cfg.scene.train_group_size), "mirror": True, "veer": dataclasses.asdict(veer)}
+    sig = {"n_drones": cfg.n_drones, "drones_per_world": cfg.drones_per_world, "horizon": cfg.horizon,
+           "seeds": cfg.seeds, "first_seed": cfg.first_seed, "max_obstacles": cfg.max_obstacles,
+           "group_size": list(cfg.scene.train_group_size), "mirror": True, "veer": dataclasses.asdict(veer)}
+    return {"policy": policy, **sig} if policy is not None else sig
 
 
 def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = OcclusionConfig(),
@@ -378,10 +379,11 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
     total = sum(cfg.seeds * B(mode) for _, mode, _, _ in todo)
     bar = tqdm(total=total, desc="occlusion batches", unit="batch", disable=not progress)
     results = {}
+    sigs = {m: _signature(cfg, veer, policy_digest(m, (controller_kwargs or {}).get(m))) for m in ctrls}
     for m, mode, cond, cams in todo:
         path = os.path.join(out_dir, "runs", f"{m}__{mode}__{cond}.json")
         old = _read_json(path)
-        sig_m = _signature(cfg, veer, policy_digest(m, (controller_kwargs or {}).get(m)))
+        sig_m = sigs[m]
         if old is not None and old.get("signature") == sig_m:
             bar.update(cfg.seeds * B(mode))
         elif tables_only:

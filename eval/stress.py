@@ -21,7 +21,7 @@ Output in DIR (default eval/results/stress, or eval/results/stress_quick with --
   finished maps of an unfinished run are kept in runs/partial/ and are not recomputed either.
 * stress_table.md / stress_table.tex: the three-panel table (SR %, CR, MFCT s; mean ± std over maps; bold best,
   underline second per column among the paper's methods; goal / orca as unranked reference rows) and, in the
-  Markdown file, wall seconds per episode per method for panel (a) (N = 512 is the last column).
+  Markdown file, SR / arrival and wall seconds per episode per method for every configuration.
 * stress_summary.json: methods run / skipped (with the reason) / failed, device, date.
 
 On a GPU the maps of a run advance together in one vmapped rollout (eval.episode.run_episodes; on the CPU one by
@@ -210,8 +210,7 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
     # On an accelerator missing maps run together (one vmapped rollout) when they are contiguous, as they are unless
     # a run was cut between partial files. On the CPU `evaluate` runs maps one after another anyway, so each map is
     # its own call and its partial file is written as soon as it finishes (an interrupted run loses one map at most).
-    import jax
-    batched = jax.default_backend() != "cpu"
+    batched = episode.batch_maps_by_default()
     contiguous = bool(missing) and missing == list(range(missing[0], missing[-1] + 1))
     groups = [missing] if batched and contiguous else [[m] for m in missing]
     for group in groups:
