@@ -242,22 +242,34 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
     return result, True
 
 
-def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]) -> dict:
-    """{method: {config key: run JSON}} of every run file present."""
-    res = {}
+def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig],
+                 controller_kwargs: dict | None = None) -> tuple[dict, list[str]]:
+    """({method: {config key: run JSON}} of every run file present, [names of the learned-method run files left
+    out because another policy made them]). A panodp / dpd file counts only if its signature's weight digest is
+    that of the policy the method runs now (its --checkpoint, else the shipped one), so a table never shows an
+    old policy's numbers under the method's name."""
+    res, stale = {}, []
     for m in methods:
+        digest = policy_digest(m, (controller_kwargs or {}).get(m)) if m in LEARNED_METHODS else None
         for c in cfgs:
             r = _read_json(os.path.join(out_dir, "runs", run_name(m, c) + ".json"))
-            if r is not None:
-                res.setdefault(m, {})[c.key] = r
-    return res
+            if r is None:
+                continue
+            if m in LEARNED_METHODS and (r.get("signature") or {}).get("policy") != digest:
+                stale.append(run_name(m, c))
+                continue
+            res.setdefault(m, {})[c.key] = r
+    return res, stale
 
 
 def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | None = None,
-                 title: str = "Stress test (circle swap)") -> tuple[str, str]:
-    """Renders stress_table.md and stress_table.tex from the run files in out_dir; returns their paths."""
+                 title: str = "Stress test (circle swap)", controller_kwargs: dict | None = None) -> tuple[str, str]:
+    """Renders stress_table.md and stress_table.tex from the run files in out_dir; returns their paths.
+
+    `controller_kwargs` ({method: {"checkpoint": DIR}}) names the policies the learned rows must come from
+    (default: the shipped ones); run files of other policies are left out and counted in the Markdown head."""
     cfgs = unique_configs(panels)
-    res = load_results(out_dir, methods, cfgs)
+    res, stale = load_results(out_dir, methods, cfgs, controller_kwargs)
     tpanels = [p for _, p, _ in panels]
     shown = [m for m in methods if m in res] + [m for m in methods if m not in res]
     md = tables.render_markdown(res, tpanels, methods=shown, reference=REFERENCE_METHODS)
@@ -273,6 +285,9 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
             "obstacle state; PanoDP / DPD† use onboard depth only.", ""]
     if summary and summary.get("skipped"):
         head += ["Not run: " + "; ".join(f"`{m}` ({why})" for m, why in summary["skipped"].items()), ""]
+    if stale:
+        head += [f"Left out: {len(stale)} run file(s) made with another policy than the current one "
+                 f"({', '.join(stale)}); rerun the sweep to replace them.", ""]
     all_cols = [tables.Column(c.key, c.key, c.key) for c in cfgs]
     timing = ["", "**SR / arrival (%), mean over maps, every configuration** (arrival: reached the goal within "
               "the episode, collided or not)", "", tables.render_sr_arrival_markdown(res, all_cols, methods=shown),
@@ -340,7 +355,7 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
     summary = {"methods": list(methods), "available": available, "skipped": skipped, "failed": failed,
                "ran": ran, "already_done": loaded, "configs": [c.key for c in cfgs], "maps": maps, "seed": seed,
                "episode_s": ev.episode_s, "device": device_kind(), "date": today(), "shard": list(shard)}
-    md, tex = write_tables(out_dir, panels, methods, summary, title=title)
+    md, tex = write_tables(out_dir, panels, methods, summary, title=title, controller_kwargs=controller_kwargs)
     summary["tables"] = [md, tex]
     _write_json(summary, os.path.join(out_dir, "stress_summary.json" if shard[1] == 1
                                       else f"stress_summary_shard{shard[0]}of{shard[1]}.json"))
@@ -408,7 +423,7 @@ def stress_main(a) -> int:
     if getattr(a, "tables_only", False):
         md, tex = write_tables(out, panels, methods, _read_json(os.path.join(out, "stress_summary.json")),
                                title="Stress test (circle swap)" + (" — quick CPU smoke subset, not a result"
-                                                                     if quick else ""))
+                                                                     if quick else ""), controller_kwargs=kwargs)
         print(f"wrote {md} and {tex} from the run files in {out}")
         return 0
     print(f"stress test: {len(unique_configs(panels))} configurations x {len(methods)} methods, {maps} map(s), "

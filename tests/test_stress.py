@@ -273,6 +273,33 @@ def test_occlusion_report_and_plot(tmp_path):
     assert os.path.getsize(path) > 1000
 
 
+def test_tables_leave_out_runs_of_another_policy(tmp_path):
+    cfg = stress.RunConfig(8, 0.5, None)
+    panels = [stress._panel("a", "(a) tiny", "(a) tiny", [(cfg, "N=8", "$N=8$")])]
+    pol = tmp_path / "pol"
+    pol.mkdir()
+    (pol / "params.msgpack").write_bytes(b"weights A")
+    kw = {"panodp": {"checkpoint": str(pol)}}
+    row = {"sr": 0.5, "cr": 0.1, "mfct": 3.0, "arrival": 0.5, "speed": 1.0, "wall_s": 1.0}
+
+    def run_file(method, digest):
+        sig = {"policy": digest} if digest else {}
+        stress._write_json({"method": method, "signature": sig, "maps": [row], "mean": row,
+                            "std": {k: 0.0 for k in row}, "episode_wall_s": 1.0, "device": "cpu", "date": "d"},
+                           os.path.join(tmp_path, "runs", stress.run_name(method, cfg) + ".json"))
+
+    run_file("goal", None)
+    run_file("panodp", stress.policy_digest("panodp", kw["panodp"]))
+    res, stale = stress.load_results(str(tmp_path), ["panodp", "goal"], [cfg], kw)
+    assert set(res) == {"panodp", "goal"} and stale == []
+    (pol / "params.msgpack").write_bytes(b"weights B")  # a new policy: the panodp file is now another policy's
+    res, stale = stress.load_results(str(tmp_path), ["panodp", "goal"], [cfg], kw)
+    assert set(res) == {"goal"} and stale == ["panodp__N8_rho0.5_vrand"]
+    md_path, _ = stress.write_tables(str(tmp_path), panels, ["panodp", "goal"], controller_kwargs=kw)
+    md = open(md_path).read()
+    assert "Left out: 1 run file(s)" in md and "panodp__N8_rho0.5_vrand" in md
+
+
 def test_occlusion_reruns_a_learned_method_when_its_weights_change(tmp_path, monkeypatch):
     from panodp_mjx.controllers import make
     calls = []
