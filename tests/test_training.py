@@ -187,3 +187,22 @@ def test_non_finite_step_is_skipped_and_counted(tiny_run):
     assert not bool(log["finite"]) and int(ts2.skipped) == 1 and int(ts2.step) == 1
     for x, y in zip(before, jax.tree_util.tree_leaves(ts2.params)):
         np.testing.assert_array_equal(x, np.asarray(y))  # update not applied (NaN stays where it was)
+
+
+def test_shipped_policy_pairs_load_and_have_equal_budgets():
+    """Both shipped pairs (default CPU pair, H100 pair) load as controllers, and within a pair the two variants had
+    the same training budget and schedule (issue #3: same budget for both)."""
+    import json
+    from panodp_mjx.controllers import make
+    from panodp_mjx.policy_controller import ASSETS
+    for pair in ("", "h100_524"):
+        metas = {}
+        for v in ("panodp", "dpd"):
+            d = os.path.join(ASSETS, pair, v)
+            metas[v] = json.load(open(os.path.join(d, "meta.json")))
+            assert metas[v]["variant"] == v
+            assert make(v, checkpoint=d).name == v
+        budget = lambda m: (m.get("total_iterations", m["iteration"]), m["train_config"]["iters"],
+                            m["train_config"]["batch_drones"], m["train_config"]["horizon"])
+        assert budget(metas["panodp"]) == budget(metas["dpd"]), pair
+    assert budget(metas["panodp"])[0] == 524
