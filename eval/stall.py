@@ -21,6 +21,8 @@ import numpy as np
 MOVING_MPS = 0.3  # "moving" in the timeline
 STALLED_MPS = 0.1  # "stalled" at the end
 NEIGHBOUR_M = 3.0  # radius of the neighbour count
+# the recorded StepInfo fields `summarize` reads (`panodp render --save-trajectory` writes them as step_<name>)
+FIELDS = ("pos_w", "vel_w", "goal_vel_w", "arrived", "frozen", "clear_drone", "clear_obstacle")
 
 
 def _pct(x) -> list[float]:
@@ -92,8 +94,7 @@ def main(argv=None) -> int:
     except (OSError, ValueError) as e:
         print(f"eval.stall: cannot read {a.trajectory}: {e}", file=sys.stderr)
         return 2
-    need = {"step_pos_w", "step_vel_w", "step_goal_vel_w", "step_arrived", "step_frozen", "step_clear_drone",
-            "step_clear_obstacle"}
+    need = {f"step_{f}" for f in FIELDS}
     if not need <= set(z.files):
         print(f"eval.stall: {a.trajectory} is not a `panodp render --save-trajectory` file "
               f"(missing {sorted(need - set(z.files))})", file=sys.stderr)
