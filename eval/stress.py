@@ -301,6 +301,16 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
     return md_path, tex_path
 
 
+def table_methods(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]) -> list[str]:
+    """The rows of the tables a sweep writes: the methods it was asked for plus every other known method with a run
+    file in out_dir (so running a subset, e.g. `--methods dwa`, updates the folder's tables instead of shrinking
+    them to that subset), in the paper's order (ALL_METHODS), then any unknown names as given."""
+    def has_runs(m):
+        return any(os.path.exists(os.path.join(out_dir, "runs", run_name(m, c) + ".json")) for c in cfgs)
+    known = [m for m in ALL_METHODS if m in methods or has_runs(m)]
+    return known + [m for m in methods if m not in ALL_METHODS]
+
+
 def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed: int = 0,
               ev: EvalConfig = EvalConfig(), dyn: DynamicsConfig = DynamicsConfig(),
               controller_kwargs: dict | None = None, progress: bool = True, episode_progress: bool = False,
@@ -355,7 +365,8 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
     summary = {"methods": list(methods), "available": available, "skipped": skipped, "failed": failed,
                "ran": ran, "already_done": loaded, "configs": [c.key for c in cfgs], "maps": maps, "seed": seed,
                "episode_s": ev.episode_s, "device": device_kind(), "date": today(), "shard": list(shard)}
-    md, tex = write_tables(out_dir, panels, methods, summary, title=title, controller_kwargs=controller_kwargs)
+    md, tex = write_tables(out_dir, panels, table_methods(out_dir, methods, cfgs), summary, title=title,
+                           controller_kwargs=controller_kwargs)
     summary["tables"] = [md, tex]
     _write_json(summary, os.path.join(out_dir, "stress_summary.json" if shard[1] == 1
                                       else f"stress_summary_shard{shard[0]}of{shard[1]}.json"))

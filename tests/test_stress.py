@@ -154,6 +154,11 @@ def test_quick_sweep_writes_and_resumes(tmp_path):
     assert s2["ran"] == [] and sorted(s2["already_done"]) == sorted(s1["ran"])
     # run_one on its own also loads the finished run instead of recomputing it
     assert stress.run_one("goal", cfg, out, maps=1, ev=EvalConfig(episode_s=0.5), log=logs.append)[1] is False
+    # a later run of another subset keeps the rows already in the folder's tables (paper order)
+    assert stress.table_methods(out, ["goal"], [cfg]) == ["apf", "goal"]
+    stress.run_sweep(panels, ["goal"], out, maps=1, ev=ev, progress=False, log=logs.append)
+    md = open(os.path.join(out, "stress_table.md")).read()
+    assert "APF-CPP" in md and "Goal" in md
 
 
 def test_configs_filter_and_policy_signature(tmp_path):
