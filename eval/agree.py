@@ -61,14 +61,13 @@ def compare(dir_a: str, dir_b: str, metric: str = "sr", methods=None, panels=Non
     for m in methods:
         for c in cfgs:
             a, b = ra.get(m, {}).get(c.key), rb.get(m, {}).get(c.key)
-            if a is None or b is None:
-                if a is not None:
-                    only_a.append(stress.run_name(m, c))
-                if b is not None:
-                    only_b.append(stress.run_name(m, c))
-                continue
-            cells.append(Cell(m, c.key, scale * a["mean"][metric], scale * b["mean"][metric],
-                              scale * max(a["std"][metric], b["std"][metric])))
+            if a is not None and b is not None:
+                cells.append(Cell(m, c.key, scale * a["mean"][metric], scale * b["mean"][metric],
+                                  scale * max(a["std"][metric], b["std"][metric])))
+            elif a is not None:
+                only_a.append(stress.run_name(m, c))
+            elif b is not None:
+                only_b.append(stress.run_name(m, c))
     return cells, {"only_a": only_a, "only_b": only_b}
 
 
@@ -124,7 +123,10 @@ def main(argv=None) -> int:
     if a.out:
         with open(a.out, "w") as f:
             f.write(md)
-    print(json.dumps({**summarize(cells), **missing}, indent=2) if a.json else md, end="" if not a.json else "\n")
+    if a.json:
+        print(json.dumps({**summarize(cells), **missing}, indent=2))
+    else:
+        print(md, end="")
     return 0
 
 

@@ -305,9 +305,10 @@ def table_methods(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig
     """The rows of the tables a sweep writes: the methods it was asked for plus every other known method with a run
     file in out_dir (so running a subset, e.g. `--methods dwa`, updates the folder's tables instead of shrinking
     them to that subset), in the paper's order (ALL_METHODS), then any unknown names as given."""
-    def has_runs(m):
-        return any(os.path.exists(os.path.join(out_dir, "runs", run_name(m, c) + ".json")) for c in cfgs)
-    known = [m for m in ALL_METHODS if m in methods or has_runs(m)]
+    runs_dir = os.path.join(out_dir, "runs")
+    names = set(os.listdir(runs_dir)) if os.path.isdir(runs_dir) else set()
+    present = {m for m in ALL_METHODS if any(run_name(m, c) + ".json" in names for c in cfgs)}
+    known = [m for m in ALL_METHODS if m in methods or m in present]
     return known + [m for m in methods if m not in ALL_METHODS]
 
 
