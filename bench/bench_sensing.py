@@ -129,7 +129,9 @@ def big_scene(rng, n_drones: int, n_obstacles: int):
            for r, p in zip(rho, phi)]
     world = build_world(start, -start, obs)
     mx = mjx.put_model(world.model)
-    d = jax.jit(mjx.kinematics)(mx, mjx.make_data(mx))
+    data = mujoco.MjData(world.model)
+    mujoco.mj_kinematics(world.model, data)  # in C: tracing mjx.kinematics grows ~quadratically with the bodies
+    d = mjx.put_data(world.model, data)
     return world.model, world.info, mx, d, d.geom_xpos[world.info.drone_geom], jnp.asarray(
         random_attitudes(rng, n_drones))
 

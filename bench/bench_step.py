@@ -17,8 +17,8 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from panodp_mjx import dynamics, env as env_lib, policy, scene
-from panodp_mjx.config import DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig
+from panodp_mjx import dynamics, env as env_lib, policy, scene, sensing
+from panodp_mjx.config import SENSOR_BACKENDS, DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.policy_controller import PolicyController
 
 
@@ -47,8 +47,8 @@ def _time(fn, *args, repeats=3):
     return compile_s, times[len(times) // 2]
 
 
-def bench_train_layout(worlds: int, steps: int, res: int, k: int) -> dict:
-    sensor = SensorConfig(width=res, height=res, max_candidates=k)
+def bench_train_layout(worlds: int, steps: int, res: int, k: int, backend: str = "auto") -> dict:
+    sensor = SensorConfig(width=res, height=res, max_candidates=k, backend=backend)
     pano = PanoramaConfig()
     dyn = DynamicsConfig()
     template = scene.train_template(n_drones=8, max_obstacles=48, dyn=dyn)
@@ -71,12 +71,12 @@ def bench_train_layout(worlds: int, steps: int, res: int, k: int) -> dict:
     compile_s, t = _time(vrun, mxs, states, carry, keys)
     drones = worlds * 8
     rays = drones * sensor.n_cams * res * res
-    return {"layout": f"train {worlds}x8", "drones": drones, "rays_per_step": rays, "compile_s": compile_s,
+    return {"layout": f"train {worlds}x8", "backend": sensing.resolve_backend(sensor), "drones": drones, "rays_per_step": rays, "compile_s": compile_s,
             "ctrl_steps_per_s": steps / t, "rays_per_s": rays * steps / t, "frames_per_s": drones * 4 * steps / t}
 
 
-def bench_big(agents: int, steps: int, res: int, k: int, chunk: int) -> dict:
-    sensor = SensorConfig(width=res, height=res, max_candidates=k, drone_chunk=chunk)
+def bench_big(agents: int, steps: int, res: int, k: int, chunk: int, backend: str = "auto") -> dict:
+    sensor = SensorConfig(width=res, height=res, max_candidates=k, drone_chunk=chunk, backend=backend)
     pano = PanoramaConfig()
     dyn = DynamicsConfig()
     world = scene.circle_swap(SceneConfig(n_agents=agents, density=1.0, seed=0), dyn)
@@ -90,7 +90,7 @@ def bench_big(agents: int, steps: int, res: int, k: int, chunk: int) -> dict:
     f = jax.jit(lambda m, s, c, kk: _checksum(run(m, s, c, kk)))
     compile_s, t = _time(f, mx, state, carry, jax.random.PRNGKey(2))
     rays = agents * sensor.n_cams * res * res
-    return {"layout": f"circle-swap N={agents}", "drones": agents, "obstacles": int(len(world.info.obstacle_geom)),
+    return {"layout": f"circle-swap N={agents}", "backend": sensing.resolve_backend(sensor), "drones": agents, "obstacles": int(len(world.info.obstacle_geom)),
             "rays_per_step": rays, "compile_s": compile_s, "ctrl_steps_per_s": steps / t,
             "rays_per_s": rays * steps / t, "frames_per_s": agents * 4 * steps / t}
 
@@ -104,15 +104,17 @@ def main(argv=None) -> int:
     p.add_argument("--res", type=int, default=64)
     p.add_argument("--k", type=int, default=SensorConfig().max_candidates)
     p.add_argument("--chunk", type=int, default=0, help="drones per sensing chunk in the big scene (0 = all)")
+    p.add_argument("--backend", choices=SENSOR_BACKENDS, default="auto", help="sensor backend")
     p.add_argument("--json", default=None)
     a = p.parse_args(argv)
     dev = jax.devices()[0].device_kind
     rows = []
     if a.layout in ("train", "both"):
-        rows.append(bench_train_layout(a.worlds, a.steps, a.res, a.k))
+        rows.append(bench_train_layout(a.worlds, a.steps, a.res, a.k, a.backend))
     if a.layout in ("big", "both"):
-        rows.append(bench_big(a.agents, a.steps, a.res, a.k, a.chunk))
+        rows.append(bench_big(a.agents, a.steps, a.res, a.k, a.chunk, a.backend))
     print(f"device={dev} date={time.strftime('%Y-%m-%d')} res={a.res} K={a.k} steps={a.steps}")
+    print(f"backend={rows[0]['backend'] if rows else a.backend}")
     print(f"{'layout':<24} {'drones':>7} {'ctrl steps/s':>13} {'G rays/s':>9} {'frames/s':>10} {'compile s':>10}")
     for r in rows:
         print(f"{r['layout']:<24} {r['drones']:>7} {r['ctrl_steps_per_s']:>13.1f} {r['rays_per_s'] / 1e9:>9.3f} "

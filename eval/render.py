@@ -16,7 +16,7 @@ Pipeline (rendering never slows the simulation):
    (offscreen: MUJOCO_GL=egl or osmesa; chosen automatically when there is no display).
 4. Overlays are drawn into the NumPy frame with PIL: short trails (in 3D), a red X over collided (frozen) drones,
    time / live SR / counts in a corner, and a strip of panoramic depth tiles of a few drones computed at render
-   time from the recorded states with `raycast.cast` + `panorama.stitch` (log depth, near = bright).
+   time from the recorded states with `sensing.sense_depth` + `panorama.stitch` (log depth, near = bright).
 
 Colours: flying blue, arrived green, collided red. Frames are written with mediapy (MP4), PIL (GIF, PNG).
 """
@@ -42,7 +42,7 @@ from mujoco import mjx
 from PIL import Image, ImageDraw, ImageFont
 from tqdm.auto import tqdm
 
-from panodp_mjx import dynamics, observation, panorama, quadrotor, raycast
+from panodp_mjx import dynamics, observation, panorama, quadrotor, raycast, sensing
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.errors import PanoDPError, SceneError
 from panodp_mjx.world import World, WorldInfo, drone_name, info_from_model
@@ -577,8 +577,8 @@ def gl_backend_available(backend: str | None = None, timeout_s: float = 60.0) ->
 class PanoramaProbe:
     """Stitched panoramas (K, H, W) in metres of drones `agents` at recorded states (jitted, one call per frame).
 
-    Uses the same ray casting and stitching as the simulation (`raycast.cast` of the sensor's tiled camera rays with
-    the drone's own geoms excluded, then `panorama.stitch`), on the scene's own model.
+    Uses the same ray casting and stitching as the simulation (`sensing.sense_depth` with the drone's own geoms
+    excluded, then `panorama.stitch`), on the scene's own model.
     """
 
     def __init__(self, model: mujoco.MjModel, info: WorldInfo, agents: Sequence[int],
@@ -602,10 +602,8 @@ class PanoramaProbe:
             if model.nmocap:
                 d = d.replace(mocap_pos=mocap_pos)
             d = mjx.kinematics(mx, d)
-            dirs_w = raycast.tiled_camera_dirs_w(rot_sel, sensor)  # exact float32 (an einsum is TF32 on GPUs)
-            depth = raycast.cast(geoms, mx, d, pos_w[sel], dirs_w, sensor.d_max_m, sensor.max_candidates,
-                                 sensor.drone_chunk, self_index=sel, cand_block=sensor.candidate_block)
-            return panorama.stitch(stitcher, raycast.untile_depth(depth, sensor))
+            depth = sensing.sense_depth(geoms, mx, d, pos_w[sel], rot_sel, sensor, self_index=sel)
+            return panorama.stitch(stitcher, depth)
 
         self._run = run
         self._nmocap = model.nmocap

@@ -7,7 +7,7 @@ import json
 import os
 import sys
 
-from panodp_mjx.config import STITCH_MODES
+from panodp_mjx.config import SENSOR_BACKENDS, STITCH_MODES
 from panodp_mjx.errors import PanoDPError
 
 
@@ -69,7 +69,8 @@ def cmd_scene(a) -> int:
 
 def cmd_depth(a) -> int:
     from panodp_mjx import depth_export
-    path = depth_export.export_depth(a.scene, a.agent, a.out)
+    from panodp_mjx.config import SensorConfig
+    path = depth_export.export_depth(a.scene, a.agent, a.out, sensor=SensorConfig(backend=a.backend))
     print(f"wrote {path}")
     return 0
 
@@ -82,7 +83,7 @@ def controller_kwargs(a) -> dict:
     """
     kwargs, learned = {}, ("panodp", "dpd")
     for flag, attr, applies in (("--checkpoint", "checkpoint", learned), ("--camera-width", "camera_width", learned),
-                                 ("--stitch", "stitch", ("panodp",))):
+                                 ("--backend", "backend", learned), ("--stitch", "stitch", ("panodp",))):
         value = getattr(a, attr, None)
         if value is not None:
             if a.controller not in applies:
@@ -125,11 +126,16 @@ def cmd_render(a) -> int:
     return render.main(a, controller_kwargs(a))
 
 
+BACKEND_HELP = ("depth caster: 'kernel' (fused Pallas kernel, exact), 'jax' (culled XLA caster) or 'auto' (the "
+                "kernel on GPUs, jax elsewhere; default)")
+
+
 def _add_policy_args(s) -> None:
     """Options of the learned controllers, shared by `eval` and `render` (see controller_kwargs)."""
     s.add_argument("--checkpoint", default=None, help="policy checkpoint (panodp/dpd); default: shipped")
     s.add_argument("--camera-width", type=_positive_int("--camera-width"), default=None,
                    help="learned controllers: camera width in pixels (default: the policy's, 64); smaller is faster")
+    s.add_argument("--backend", choices=SENSOR_BACKENDS, default=None, help=BACKEND_HELP)
     s.add_argument("--stitch", choices=STITCH_MODES, default=None,
                    help="panodp: panorama sampling (default: the policy's; 'min' keeps thin obstacles at their "
                         "range, docs/SCENES.md)")
@@ -150,6 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--scene", required=True, help="scene .xml (from `panodp scene` or hand-written)")
     s.add_argument("--agent", type=int, default=0, help="drone index I (body drone_I)")
     s.add_argument("--out", required=True, help="output .npz")
+    s.add_argument("--backend", choices=SENSOR_BACKENDS, default="auto", help=BACKEND_HELP)
     s.set_defaults(fn=cmd_depth)
 
     s = sub.add_parser("eval", help="circle-swap evaluation of a controller")

@@ -251,6 +251,9 @@ class DynamicsConfig:
                "must be three non-negative numbers")
 
 
+SENSOR_BACKENDS = ("auto", "jax", "kernel")
+
+
 @dataclasses.dataclass(frozen=True)
 class SensorConfig:
     """Pinhole depth cameras on every drone.
@@ -268,6 +271,11 @@ class SensorConfig:
         largest divisor of the image side, or the whole side if that divisor is under half a tile), each tile gets
         its own K candidates per geom type; 0 = one bundle per camera.
       candidate_block: candidates ray-tested per scan step (memory ~ drones x rays x candidate_block).
+      backend: "jax" (`raycast`, culled, the CPU path and reference), "kernel" (`depth_kernel`, the fused Pallas
+        kernel, exact; Triton on GPUs, interpret mode elsewhere) or "auto" (the kernel on GPUs, jax otherwise).
+        ``max_candidates``, ``drone_chunk``, ``cull_tile_px`` and ``candidate_block`` apply to "jax" only.
+      kernel_candidates: "kernel" only: per drone and geom type, the nearest this many geoms within ``d_max_m``
+        are tested (exact when no drone has more).
     """
 
     cam_yaws_deg: Tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
@@ -280,6 +288,8 @@ class SensorConfig:
     drone_chunk: int = 0
     cull_tile_px: int = 16
     candidate_block: int = 8
+    backend: str = "auto"
+    kernel_candidates: int = 512
 
     @property
     def n_cams(self) -> int:
@@ -309,6 +319,9 @@ class SensorConfig:
         _check(self.max_candidates >= 1, c, "max_candidates", "must be >= 1")
         _check(self.cull_tile_px >= 0, c, "cull_tile_px", "must be >= 0")
         _check(self.candidate_block >= 1, c, "candidate_block", "must be >= 1")
+        _check(self.kernel_candidates >= 1, c, "kernel_candidates", "must be >= 1")
+        _check(self.backend in SENSOR_BACKENDS, c, "backend",
+               f"{self.backend!r} is not one of {', '.join(repr(b) for b in SENSOR_BACKENDS)}")
 
 
 def forward_sensor() -> SensorConfig:

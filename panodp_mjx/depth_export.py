@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from panodp_mjx import dynamics, observation, panorama, raycast
+from panodp_mjx import dynamics, observation, panorama, raycast, sensing
 from panodp_mjx.cameras import camera_dirs_b
 from panodp_mjx.config import DynamicsConfig, PanoramaConfig, SensorConfig
 from panodp_mjx.errors import SceneError
@@ -46,7 +46,7 @@ def export_depth(scene_path: str, agent: int, out: str, sensor: SensorConfig = S
     yaw = jnp.arctan2(delta[:, 1], delta[:, 0])
     rot = observation.attitude(dynamics.thrust_w(d, info), yaw)
     geoms = raycast.SensedGeoms.from_model(m, info, sensor)
-    depth = raycast.sense_depth(geoms, mx, d, pos, rot, sensor)[agent]
+    depth = sensing.sense_depth(geoms, mx, d, pos, rot, sensor)[agent]
     dirs = np.einsum("ij,chwj->chwi", np.asarray(rot[agent]), camera_dirs_b(sensor))
     pano_img = panorama.stitch(panorama.Stitcher.create(sensor, pano), depth) if sensor.n_cams > 1 else depth[0]
     os.makedirs(os.path.dirname(os.path.abspath(out)) or ".", exist_ok=True)

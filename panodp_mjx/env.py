@@ -15,7 +15,7 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
-from panodp_mjx import dynamics, metrics, observation, panorama, raycast
+from panodp_mjx import dynamics, metrics, observation, panorama, raycast, sensing
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SensorConfig
 from panodp_mjx.controllers.base import Controller, Observation, ObstacleState
 from panodp_mjx.world import World, WorldInfo
@@ -186,17 +186,19 @@ def sense(env: Env, mx: mjx.Model, state: EnvState, rng: jax.Array | None = None
     """Depth images (N, C, H0, W0) and the policy image (pooled panorama or forward image), stop-gradiented."""
     pos, _ = dynamics.pos_vel(mx, state.d, env.info)
     rot = observation.attitude(dynamics.thrust_w(state.d, env.info), state.yaw)
-    depth = raycast.sense_depth(env.sensed, mx, state.d, pos, rot, env.sensor)
+    with jax.named_scope("sensing"):
+        depth = sensing.sense_depth(env.sensed, mx, state.d, pos, rot, env.sensor)
     depth = jax.lax.stop_gradient(depth)
     if env.failed_cams:
         failed = np.zeros(env.sensor.n_cams, bool)
         failed[list(env.failed_cams)] = True
         depth = panorama.fail_cameras(depth, failed, env.pano.failed_depth_m)
     key = rng if env.noise else None
-    if env.stitcher is None:
-        image = panorama.forward_input(depth, env.pano, key)
-    else:
-        image = panorama.preprocess(panorama.stitch(env.stitcher, depth), env.pano, key)
+    with jax.named_scope("stitch"):
+        if env.stitcher is None:
+            image = panorama.forward_input(depth, env.pano, key)
+        else:
+            image = panorama.preprocess(panorama.stitch(env.stitcher, depth), env.pano, key)
     return depth, jax.lax.stop_gradient(image)
 
 

@@ -72,15 +72,21 @@ def with_stitch(ctrl: PolicyController, mode: str) -> PolicyController:
     return dataclasses.replace(ctrl, pano=dataclasses.replace(ctrl.pano, stitch=mode))
 
 
+def with_backend(ctrl: PolicyController, backend: str) -> PolicyController:
+    """The same policy sensing through `backend` (SensorConfig.backend: "auto", "jax" or "kernel")."""
+    return dataclasses.replace(ctrl, sensor=dataclasses.replace(ctrl.sensor, backend=backend))
+
+
 def _factory(variant: str):
     def make(checkpoint: str | None = None, camera_width: int | None = None,
-             stitch: str | None = None) -> PolicyController:
+             stitch: str | None = None, backend: str | None = None) -> PolicyController:
         path = policy_dir(variant, checkpoint)
         if not os.path.isdir(path):
             raise ConfigError(f"--checkpoint: {path} does not exist (no shipped {variant} policy; train one with "
                               f"`panodp train --config {variant}` and pass --checkpoint RUN/policy)")
         ctrl = load(path, name=variant)
         ctrl = with_camera_width(ctrl, camera_width) if camera_width else ctrl
+        ctrl = with_backend(ctrl, backend) if backend else ctrl
         return with_stitch(ctrl, stitch) if stitch else ctrl
     return make
 

@@ -194,9 +194,10 @@ def _sensed_mask(m: mujoco.MjModel, geomgroup: Sequence[int]) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------------------------------------------
-# Per-type ray math in local geom frames (elementwise, broadcasting over any leading axes).
-# p: ray origin in the geom frame (..., 3); v: ray direction in the geom frame (..., 3); size: MuJoCo sizes
-# (..., 3). Each returns the distance (in units of |v|) to the first surface point with x >= 0, or +inf.
+# Per-type ray math in local geom frames, in component form (one copy of the formulas for this module and the
+# fused kernel, `depth_kernel`): px, py, pz the ray origin and vx, vy, vz its direction in the geom frame, s0, s1,
+# s2 the MuJoCo sizes; all broadcast elementwise (scalars and arrays mix). Each returns the distance (in units of
+# |v|) to the first surface point with x >= 0, or +inf. The ``hit_*`` wrappers take stacked (..., 3) vectors.
 
 
 def _dot(a, b):
@@ -211,34 +212,8 @@ def _roots(t, h2):
     return jnp.where(real & (x0 >= 0), x0, jnp.inf), jnp.where(real & (x1 >= 0), x1, jnp.inf)
 
 
-def _quadric_roots(p, v, inv_scale2):
-    """Roots of sum_j inv_scale2_j (p_j + x v_j)^2 = 1 via the closest-approach point (no cancellation in h2)."""
-    a = _dot(v * inv_scale2, v)
-    a_safe = jnp.where(a > MINVAL, a, 1.0)
-    t = -_dot(p * inv_scale2, v) / a_safe
-    q = p + t[..., None] * v
-    h2 = (1.0 - _dot(q * inv_scale2, q)) / a_safe
-    return _roots(t, jnp.where(a > MINVAL, h2, -1.0))
-
-
 def _first(x0, x1):
-    return jnp.where(jnp.isinf(x0), x1, x0)
-
-
-def hit_sphere(p, v, size):
-    """Sphere of radius size[0] at the origin (rotation-invariant: world-frame p, v are fine)."""
-    r = size[..., 0]
-    a = _dot(v, v)
-    t = -_dot(p, v) / a
-    q = p + t[..., None] * v
-    h2 = (r * r - _dot(q, q)) / a
-    return _first(*_roots(t, h2))
-
-
-def hit_ellipsoid(p, v, size):
-    """Axis-aligned ellipsoid with semi-axes size[0:3]."""
-    inv2 = 1.0 / jnp.square(jnp.where(size > 0, size, MINVAL))
-    return _first(*_quadric_roots(p, v, inv2))
+    return jnp.where(x0 == jnp.inf, x1, x0)
 
 
 def _ball_roots(px, py, pz, vx, vy, vz, vv, r2):
@@ -248,48 +223,82 @@ def _ball_roots(px, py, pz, vx, vy, vz, vv, r2):
     return _roots(t, (r2 - (qx * qx + qy * qy + qz * qz)) / vv)
 
 
-def hit_capsule(p, v, size):
-    """Capsule along z: radius size[0], cylinder half length size[1] (MJX's case order, same result)."""
-    r2, h = size[..., 0] * size[..., 0], size[..., 1]
-    px, py, pz = p[..., 0], p[..., 1], p[..., 2]
-    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+def sphere_xyz(px, py, pz, vx, vy, vz, s0, s1=None, s2=None):
+    """Sphere of radius s0 at the origin (rotation-invariant: world-frame p, v are fine)."""
+    return _first(*_ball_roots(px, py, pz, vx, vy, vz, vx * vx + vy * vy + vz * vz, s0 * s0))
+
+
+def ellipsoid_xyz(px, py, pz, vx, vy, vz, s0, s1, s2):
+    """Axis-aligned ellipsoid with semi-axes s0, s1, s2: sum_j (p_j + x v_j)^2 / s_j^2 = 1 via the closest-approach
+    point (no cancellation in h2)."""
+    i0, i1, i2 = (1.0 / jnp.square(jnp.where(s > 0, s, MINVAL)) for s in (s0, s1, s2))
+    a = vx * i0 * vx + vy * i1 * vy + vz * i2 * vz
+    ok = a > MINVAL
+    a_safe = jnp.where(ok, a, 1.0)
+    t = -(px * i0 * vx + py * i1 * vy + pz * i2 * vz) / a_safe
+    qx, qy, qz = px + t * vx, py + t * vy, pz + t * vz
+    h2 = (1.0 - (qx * i0 * qx + qy * i1 * qy + qz * i2 * qz)) / a_safe
+    return _first(*_roots(t, jnp.where(ok, h2, -1.0)))
+
+
+def capsule_xyz(px, py, pz, vx, vy, vz, s0, s1, s2=None):
+    """Capsule along z: radius s0, cylinder half length s1 (MJX's case order, same result)."""
+    r2, h = s0 * s0, s1
     zero = jnp.zeros_like(vz)
     # round side: the 2-D circle problem in xy (no hit when the ray is parallel to the axis)
     a = vx * vx + vy * vy
     side_ok = a > MINVAL
     x0, x1 = _ball_roots(px, py, zero, vx, vy, zero, jnp.where(side_ok, a, 1.0), r2)
     x = jnp.where(side_ok, _first(x0, x1), jnp.inf)
-    x = jnp.where(jnp.abs(pz + jnp.where(jnp.isinf(x), 0.0, x) * vz) <= h, x, jnp.inf)
+    x = jnp.where(jnp.abs(pz + jnp.where(x == jnp.inf, 0.0, x) * vz) <= h, x, jnp.inf)
     # caps: half spheres at z = +h (accept z >= h) and z = -h (accept z <= -h)
     vv = vx * vx + vy * vy + vz * vz
     for sign in (1.0, -1.0):
         for xc in _ball_roots(px, py, pz - sign * h, vx, vy, vz, vv, r2):
-            z = pz + jnp.where(jnp.isinf(xc), 0.0, xc) * vz
+            z = pz + jnp.where(xc == jnp.inf, 0.0, xc) * vz
             x = jnp.where((sign * z >= h) & (xc < x), xc, x)
     return x
 
 
-def hit_box(p, v, size):
-    """Box with half extents size[0:3] (slab form of MJX's six-face test)."""
-    v_safe = v + MINVAL * (v == 0)
-    t1 = (-size - p) / v_safe
-    t2 = (size - p) / v_safe
-    t_near = jnp.max(jnp.minimum(t1, t2), axis=-1)
-    t_far = jnp.min(jnp.maximum(t1, t2), axis=-1)
+def box_xyz(px, py, pz, vx, vy, vz, s0, s1, s2):
+    """Box with half extents s0, s1, s2 (slab form of MJX's six-face test)."""
+    near, far = [], []
+    for p, v, s in ((px, vx, s0), (py, vy, s1), (pz, vz, s2)):
+        v_safe = v + MINVAL * (v == 0)
+        t1, t2 = (-s - p) / v_safe, (s - p) / v_safe
+        near.append(jnp.minimum(t1, t2))
+        far.append(jnp.maximum(t1, t2))
+    t_near = jnp.maximum(jnp.maximum(near[0], near[1]), near[2])
+    t_far = jnp.minimum(jnp.minimum(far[0], far[1]), far[2])
     hit = (t_near <= t_far) & (t_far >= 0)
     return jnp.where(hit, jnp.where(t_near >= 0, t_near, t_far), jnp.inf)
 
 
-def hit_plane(p, v, size):
-    """Plane z = 0 seen from its front (+z) side; size[0:2] > 0 bounds a rectangle, <= 0 means infinite."""
-    vz_safe = v[..., 2] + MINVAL * (v[..., 2] == 0)
-    x = -p[..., 2] / vz_safe
-    valid = (v[..., 2] <= -MINVAL) & (x >= 0)
-    xy = p[..., 0:2] + jnp.where(valid, x, 0.0)[..., None] * v[..., 0:2]
-    valid &= jnp.all((size[..., 0:2] <= 0) | (jnp.abs(xy) <= size[..., 0:2]), axis=-1)
+def plane_xyz(px, py, pz, vx, vy, vz, s0, s1, s2=None):
+    """Plane z = 0 seen from its front (+z) side; s0, s1 > 0 bound a rectangle, <= 0 means infinite."""
+    vz_safe = vz + MINVAL * (vz == 0)
+    x = -pz / vz_safe
+    valid = (vz <= -MINVAL) & (x >= 0)
+    xv = jnp.where(valid, x, 0.0)
+    hx, hy = px + xv * vx, py + xv * vy
+    valid &= ((s0 <= 0) | (jnp.abs(hx) <= s0)) & ((s1 <= 0) | (jnp.abs(hy) <= s1))
     return jnp.where(valid, x, jnp.inf)
 
 
+HIT_XYZ = {PLANE: plane_xyz, SPHERE: sphere_xyz, CAPSULE: capsule_xyz, ELLIPSOID: ellipsoid_xyz, BOX: box_xyz}
+
+
+def _stacked(fn):
+    def hit(p, v, size):
+        return fn(p[..., 0], p[..., 1], p[..., 2], v[..., 0], v[..., 1], v[..., 2],
+                  size[..., 0], size[..., 1], size[..., 2])
+    hit.__name__ = fn.__name__.replace("_xyz", "")
+    hit.__doc__ = f"`{fn.__name__}` on stacked (..., 3) origins p, directions v and sizes."
+    return hit
+
+
+hit_plane, hit_sphere, hit_capsule, hit_ellipsoid, hit_box = (
+    _stacked(f) for f in (plane_xyz, sphere_xyz, capsule_xyz, ellipsoid_xyz, box_xyz))
 HIT_FN = {PLANE: hit_plane, SPHERE: hit_sphere, CAPSULE: hit_capsule, ELLIPSOID: hit_ellipsoid, BOX: hit_box}
 ROTATION_INVARIANT = (SPHERE,)
 
@@ -533,7 +542,7 @@ def untile_depth(tiled: jax.Array, sensor: SensorConfig) -> jax.Array:
 
 
 def sense_depth(geoms: SensedGeoms, mx: mjx.Model, d: mjx.Data, origin_w: jax.Array, R_wb: jax.Array,
-                sensor: SensorConfig) -> jax.Array:
+                sensor: SensorConfig, self_index: jax.Array | None = None) -> jax.Array:
     """Depth images (N, C, H0, W0) in m of every drone's cameras (conventions: docs/ARCHITECTURE.md).
 
     Each culling tile (``sensor.cull_tile_hw``) of each camera is one `cast` bundle with its own K =
@@ -544,10 +553,11 @@ def sense_depth(geoms: SensedGeoms, mx: mjx.Model, d: mjx.Data, origin_w: jax.Ar
       origin_w: (N, 3) camera centres (drone positions), world frame (m).
       R_wb: (N, 3, 3) body-to-world rotations.
       sensor: cameras, range and culling settings.
+      self_index: (N,) drone index of each row (as for `cast`); default ``arange(N)``.
     """
     dirs_w = tiled_camera_dirs_w(R_wb, sensor)
     depth = cast(geoms, mx, d, origin_w, dirs_w, sensor.d_max_m, sensor.max_candidates, sensor.drone_chunk,
-                 cand_block=sensor.candidate_block)
+                 self_index=self_index, cand_block=sensor.candidate_block)
     return untile_depth(depth, sensor)
 
 
@@ -583,5 +593,5 @@ def cast_dense_mjx(mx: mjx.Model, d: mjx.Data, origin_w: jax.Array, dirs_w: jax.
 __all__ = [
     "SensedGeoms", "TypeGroup", "bounding_radius", "bundle_cones", "select_candidates", "cast", "sense_depth",
     "tiled_camera_dirs_b", "tiled_camera_dirs_w", "untile_depth",
-    "cast_dense_mjx", "hit_plane", "hit_sphere", "hit_capsule", "hit_ellipsoid", "hit_box",
+    "cast_dense_mjx", "hit_plane", "hit_sphere", "hit_capsule", "hit_ellipsoid", "hit_box", "HIT_XYZ",
 ]

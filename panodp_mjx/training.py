@@ -181,14 +181,19 @@ def _world_rollout(tr_static, params, mx_w, tw, key):
     def body(carry, k):
         state, h = carry
         k_obs, k_dyn = jax.random.split(k)
-        obs = env_lib.observe(env, mx_e, state, True, k_obs)
+        # named scopes: the parts of a profiler trace (bench/bench_train.py --trace)
+        with jax.named_scope("observe"):
+            obs = env_lib.observe(env, mx_e, state, True, k_obs)
         image = checkpoint_name(obs.panorama, "policy_image")
-        h, a_yaw, v_hat_yaw = policy.apply(params, pcfg, h, image, obs.state_vec)
+        with jax.named_scope("policy"):
+            h, a_yaw, v_hat_yaw = policy.apply(params, pcfg, h, image, obs.state_vec)
         a_w = observation.from_yaw(a_yaw, state.yaw)
-        state, out = env_lib.apply_action(env, mx_e, state, a_w, k_dyn)
+        with jax.named_scope("physics"):
+            state, out = env_lib.apply_action(env, mx_e, state, a_w, k_dyn)
         state = state.replace(d=dynamics.decay_gradient(state.d, decay))
-        d_drone, v_drone = nearest_drone_terms(out.pos_w, out.vel_w, radius, state.active)
-        d_obj, v_obj = nearest_obstacle_terms(env, mx_e, state.d, out.pos_w, out.vel_w, radius)
+        with jax.named_scope("clearance"):
+            d_drone, v_drone = nearest_drone_terms(out.pos_w, out.vel_w, radius, state.active)
+            d_obj, v_obj = nearest_obstacle_terms(env, mx_e, state.d, out.pos_w, out.vel_w, radius)
         per = dict(vel_w=out.vel_w, vel_des_w=out.goal_vel_w, vel_yaw=observation.to_yaw(obs.vel_w, obs.yaw),
                    vel_est_yaw=v_hat_yaw, accel_w=a_w, dist_drone=d_drone - state.margin, v_app_drone=v_drone,
                    dist_obj=d_obj - state.margin, v_app_obj=v_obj, altitude=out.pos_w[:, 2])
@@ -233,8 +238,9 @@ def make_trainer(tc: TrainConfig, devices=None) -> Trainer:
         active = active.reshape(-1)
         altitude = per.pop("altitude")
         inp = losses.LossInputs(active=active, **per)
-        total, terms = losses.total_loss(inp, tc.loss, tc.dyn.ctrl_dt)
-        table = losses.table_metrics(inp, altitude, tc.loss, tc.dyn.ctrl_dt)
+        with jax.named_scope("losses"):
+            total, terms = losses.total_loss(inp, tc.loss, tc.dyn.ctrl_dt)
+            table = losses.table_metrics(inp, altitude, tc.loss, tc.dyn.ctrl_dt)
         return total, {"terms": terms, "table": table}
 
     def train_step(ts: TrainState):
@@ -242,8 +248,9 @@ def make_trainer(tc: TrainConfig, devices=None) -> Trainer:
         (loss, aux), grads = jax.value_and_grad(loss_fn, has_aux=True)(ts.params, key)
         gnorm = optax.tree.norm(grads)
         finite = jnp.isfinite(loss) & jnp.isfinite(gnorm)
-        updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
-        new_params = optax.apply_updates(ts.params, updates)
+        with jax.named_scope("optimizer"):
+            updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
+            new_params = optax.apply_updates(ts.params, updates)
         keep = lambda new, old: jax.tree_util.tree_map(lambda a, b: jnp.where(finite, a, b), new, old)
         ts = TrainState(params=keep(new_params, ts.params), opt_state=keep(opt_state, ts.opt_state),
                         step=ts.step + 1, rng=rng, skipped=ts.skipped + (~finite).astype(jnp.int32))
