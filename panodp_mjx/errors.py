@@ -11,3 +11,7 @@ class ConfigError(PanoDPError, ValueError):
 
 class SceneError(PanoDPError, ValueError):
     """A scene (generated or user MJCF) is invalid."""
+
+
+class InputError(PanoDPError, ValueError):
+    """An array passed to the public API has the wrong shape (the message names it and the expected shape)."""
