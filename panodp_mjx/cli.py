@@ -1,4 +1,4 @@
-"""The `panodp` console script: scene, depth, eval, train, bench, render."""
+"""The `panodp` console script: scene, depth, eval, train, bench, render, export."""
 
 from __future__ import annotations
 
@@ -125,6 +125,14 @@ def cmd_render(a) -> int:
     return render.main(a, controller_kwargs(a))
 
 
+def cmd_export(a) -> int:
+    from panodp_mjx import onnx_export
+    path, err = onnx_export.export(a.checkpoint, a.out)
+    check = "not checked (onnxruntime missing)" if err is None else f"matches the JAX policy to {err:.1e}"
+    print(f"wrote {path}: inputs {', '.join(onnx_export.INPUTS)}, outputs {', '.join(onnx_export.OUTPUTS)}; {check}")
+    return 0
+
+
 def _add_policy_args(s) -> None:
     """Options of the learned controllers, shared by `eval` and `render` (see controller_kwargs)."""
     s.add_argument("--checkpoint", default=None, help="policy checkpoint (panodp/dpd); default: shipped")
@@ -216,6 +224,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trajectory", default=None, metavar="T.npz",
                    help="render this saved episode instead of simulating (same scene arguments as when saved)")
     s.set_defaults(fn=cmd_render)
+
+    s = sub.add_parser("export", help="write an exported policy as an ONNX graph (needs panodp-mjx[export])")
+    s.add_argument("--checkpoint", required=True, help="exported policy directory, e.g. RUN/policy or "
+                   "assets/policies/panodp")
+    s.add_argument("--out", required=True, help="output .onnx file")
+    s.set_defaults(fn=cmd_export)
     return p
 
 
