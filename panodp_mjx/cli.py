@@ -182,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--resume", default=None, help="resume the run in this directory")
     s.add_argument("--init", default=None, metavar="POLICY_DIR",
                    help="warm-start a new run from an exported policy (same variant and policy config), fresh optimizer")
+    s.add_argument("--no-tensorboard", action="store_true",
+                   help="do not write TensorBoard event files into the run directory (default: written)")
     s.set_defaults(fn=cmd_train)
 
     s = sub.add_parser("bench", help="benchmarks: stress | occlusion")

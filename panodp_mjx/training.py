@@ -129,8 +129,13 @@ class Trainer:
         return jax.device_put(ts, NamedSharding(self.mesh, P()))
 
 
+def lr_schedule(tc: TrainConfig) -> optax.Schedule:
+    """Learning rate against the number of applied updates: cosine from tc.lr to tc.lr_final over tc.iters."""
+    return optax.cosine_decay_schedule(tc.lr, tc.iters, alpha=tc.lr_final / tc.lr)
+
+
 def make_optimizer(tc: TrainConfig) -> optax.GradientTransformation:
-    sched = optax.cosine_decay_schedule(tc.lr, tc.iters, alpha=tc.lr_final / tc.lr)
+    sched = lr_schedule(tc)
     parts = [optax.clip_by_global_norm(tc.grad_clip)] if tc.grad_clip > 0 else []
     return optax.chain(*parts, optax.adamw(sched, weight_decay=tc.weight_decay))
 

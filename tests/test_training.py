@@ -206,3 +206,42 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
                             m["train_config"]["batch_drones"], m["train_config"]["horizon"])
         assert budget(metas["panodp"]) == budget(metas["dpd"]), pair
     assert budget(metas["panodp"])[0] == 524
+
+
+def test_tensorboard_events_beside_the_log(tiny_run, tmp_path):
+    """The tiny run's folder holds TensorBoard events with every logged scalar, the learning rate and a panorama."""
+    from train import tb_log
+    tc, run_dir, _, _, tr = tiny_run
+    rows = trainer.read_log(run_dir)
+    scalars, images = tb_log.read_events(run_dir)
+    steps = [r["iter"] for r in rows]
+    for key, name in (("loss", "loss/total"), ("l_col", "loss/col"), ("l_v", "loss/v"), ("succ", "table/succ"),
+                      ("jerk", "table/jerk"), ("grad_norm", "train/grad_norm"), ("iter_s", "time/iter_s")):
+        got = scalars[name]
+        assert [s for s, _ in got] == steps, name
+        np.testing.assert_allclose([v for _, v in got], [r[key] for r in rows], rtol=1e-6, err_msg=name)
+    lr = dict(scalars["train/learning_rate"])
+    assert lr[1] == pytest.approx(tc.lr) and lr[30] == pytest.approx(float(training.lr_schedule(tc)(29)))
+    assert tc.lr_final < lr[30] < lr[15] < lr[1]
+    assert images["panorama/depth"] == [1] and images["panorama/policy_input"] == [1]
+    # Off: no event files.
+    off = str(tmp_path / "off")
+    trainer.run(tc, off, iters=1, progress=False, trainer=tr, tensorboard=False)
+    assert trainer.read_log(off) and not [f for f in os.listdir(off) if f.startswith("events.out.tfevents")]
+
+
+def test_no_tensorboard_flag_reaches_the_run(tmp_path, monkeypatch):
+    from panodp_mjx import cli
+    seen = {}
+    monkeypatch.setattr(trainer, "run", lambda tc, run_dir, **kw: seen.update(kw))
+    for argv, expected in ((["--no-tensorboard"], False), ([], True)):
+        args = cli.build_parser().parse_args(["train", "--config", "tiny", "--out", str(tmp_path), *argv])
+        assert trainer.main(args) == 0 and seen["tensorboard"] is expected
+
+
+def test_missing_tensorboardx_is_refused_before_any_work(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "tensorboardX", None)
+    run_dir = tmp_path / "run"
+    with pytest.raises(ConfigError, match="needs tensorboardX.*--no-tensorboard"):
+        trainer.run(trainer.load_config("tiny"), str(run_dir), iters=1, progress=False)
+    assert not run_dir.exists()

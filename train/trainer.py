@@ -16,6 +16,7 @@ from tqdm.auto import tqdm
 from panodp_mjx import checkpoint, policy, training
 from panodp_mjx.config import from_dict, load_yaml, to_dict
 from panodp_mjx.errors import ConfigError
+from train import tb_log
 
 CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "configs")
 LOG_FILE = "log.jsonl"
@@ -122,7 +123,7 @@ def warm_start_params(policy_dir: str, tr: training.Trainer, ts):
 
 def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minutes: float | None = None,
         resume: bool = False, progress: bool = True, trainer: training.Trainer | None = None,
-        init_policy: str | None = None) -> dict:
+        init_policy: str | None = None, tensorboard: bool = True) -> dict:
     """Trains until `iters` total iterations (default tc.iters) or `minutes` of wall time; returns a summary.
 
     Checkpoints (Orbax) every tc.checkpoint_minutes and at the end, with the exported policy, the JSONL log and
@@ -130,7 +131,10 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
     optimizer state and RNG) and the log is appended. `trainer` reuses an already compiled Trainer of `tc`.
     `init_policy` (an exported policy directory, e.g. assets/policies/panodp) warm-starts a new run from those
     weights with a fresh optimizer; its variant and policy config must match `tc`'s (ConfigError otherwise).
+    `tensorboard` also writes TensorBoard event files into run_dir (train/tb_log.py).
     """
+    if tensorboard:
+        tb_log.require_writer()
     os.makedirs(run_dir, exist_ok=True)
     _write_yaml(tc, os.path.join(run_dir, CONFIG_FILE))
     tr = trainer if trainer is not None else training.make_trainer(tc)
@@ -160,6 +164,7 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
     old = signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__("flag", True))
     bar = tqdm(total=target, initial=start_it, desc=tc.name, unit="it", disable=not progress)
     logf = open(os.path.join(run_dir, LOG_FILE), "a")
+    tb = tb_log.TensorBoardLog(run_dir, tr, start_iter=start_it) if tensorboard else None
     row = {}
     try:
         while int(ts.step) < target and time.perf_counter() < deadline and not stop["flag"]:
@@ -175,8 +180,12 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
                 row = _log_row(log, it, time.perf_counter() - t0, dt, int(ts.skipped))
                 logf.write(json.dumps(row) + "\n")
                 logf.flush()
+                if tb is not None:
+                    tb.scalars(row)
                 bar.set_postfix(loss=f"{row['loss']:.3f}", succ=f"{row.get('succ', float('nan')):.2f}",
                                 skip=row["skipped"])
+            if tb is not None:
+                tb.maybe_images(it)
             if time.perf_counter() - last_ckpt > 60.0 * tc.checkpoint_minutes:
                 checkpoint.save_train_state(run_dir, it, ts)
                 export(run_dir, tr, ts, {"last_log": row, **warm})
@@ -185,6 +194,8 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
     finally:
         bar.close()
         logf.close()
+        if tb is not None:
+            tb.close()
         signal.signal(signal.SIGTERM, old)
         it = int(ts.step)
         checkpoint.save_train_state(run_dir, it, ts)
@@ -216,5 +227,5 @@ def main(args) -> int:
         tc = load_config(args.config, None if seed is None else {"seed": seed})
         run_dir = args.out or os.path.join("runs", f"{tc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
     run(tc, run_dir, iters=args.iters, minutes=args.minutes, resume=bool(args.resume),
-        init_policy=getattr(args, "init", None))
+        init_policy=getattr(args, "init", None), tensorboard=not getattr(args, "no_tensorboard", False))
     return 0
