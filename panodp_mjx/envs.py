@@ -6,7 +6,10 @@ The interface is MuJoCo Playground's `MjxEnv` (which Brax's training wrappers ac
 `env.observe` and `env.apply_action` (sensing, `mjx.step` dynamics, clearance and arrival metrics): no second
 simulator. Both functions are pure, so `jax.jit` and `jax.vmap` (over a leading world axis) apply.
 
-  data     the world's `env.EnvState` (mjx.Data in `data.d`, yaw, goals, drone parameters, status, metrics).
+  data     `EpisodeData`: everything of the episode, so auto-reset wrappers that restore `data` and `obs` (Playground's
+           `wrap_for_brax_training`) restart it whole: `data.sim` the world's `env.EnvState` (mjx.Data in
+           `data.sim.d`, yaw, goals, drone parameters, status, metrics), the velocity history of l_v and, for
+           train_worlds, the world's layout. `info` holds only the PRNG key (and what wrappers add).
   obs      {"panorama": (N, h, w) pooled preprocessed depth, "state": (N, 10) state vector} (yaw frame).
   action   (N, 3) commanded accelerations in each drone's yaw frame, m/s^2 without gravity (zero hovers), or the
            same flattened to (3 N,) as Brax's networks emit; or (N, 6) = a policy's action6 (the last three
@@ -41,15 +44,40 @@ ENV_NAMES = ("circle_swap", "train_worlds")
 
 
 @struct.dataclass
+class EpisodeData:
+    """The episode's evolving state: sim (env.EnvState), vel_hist (avg_window, N, 3) the last velocities (world
+    frame, m/s; slot step % avg_window) of l_v's running mean, layout (scene.TrainWorlds, train_worlds only)."""
+
+    sim: env_lib.EnvState
+    vel_hist: jax.Array
+    layout: Any = None
+
+
+@struct.dataclass
 class State:
     """Playground's `mjx_env.State` layout (see the module docstring)."""
 
-    data: env_lib.EnvState
+    data: EpisodeData
     obs: Dict[str, jax.Array]
     reward: jax.Array
     done: jax.Array
     metrics: Dict[str, jax.Array]
     info: Dict[str, Any]
+
+    @property
+    def pipeline_state(self) -> EpisodeData:
+        """Brax's name for `data` (brax.envs.wrappers read and replace it), so Brax's wrappers work without Playground."""
+        return self.data
+
+
+def _replace(self: State, **changes) -> State:
+    """dataclasses.replace that also takes Brax's `pipeline_state` for `data`."""
+    if "pipeline_state" in changes:
+        changes["data"] = changes.pop("pipeline_state")
+    return dataclasses.replace(self, **changes)
+
+
+State.replace = _replace  # after the decorator, which installs its own replace
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,42 +182,42 @@ class PanoDPEnv:
         return {k: tuple(v.shape) for k, v in obs.items()}
 
     # -- episode model -----------------------------------------------------------------------------------------
-    def _episode_model(self, data: env_lib.EnvState, info: dict) -> mjx.Model:
+    def _episode_model(self, data: EpisodeData) -> mjx.Model:
         mx = self._base_mx
-        if "world" in info:
-            mx = scene.apply_train_world(mx, self.world.info, info["world"])
-        return dynamics.apply_params(mx, self.sim.info, data.params)
+        if data.layout is not None:
+            mx = scene.apply_train_world(mx, self.world.info, data.layout)
+        return dynamics.apply_params(mx, self.sim.info, data.sim.params)
 
-    def _start(self, rng: jax.Array):
-        """(EnvState, info extras) of a new episode."""
+    def _start(self, rng: jax.Array) -> EpisodeData:
+        """A new episode's data."""
         cfg, n = self.cfg, self.n_drones
         k_world, k_par, k_margin, k_reset = jax.random.split(rng, 4)
         if self.name == "circle_swap":
             params = dynamics.sample_params(k_par, cfg.dyn, n, v_max=cfg.eval.speed_mps)
-            data = env_lib.reset(self.sim, dynamics.apply_params(self._base_mx, self.sim.info, params), k_reset,
-                                 params)
-            return data, {}
+            sim = env_lib.reset(self.sim, dynamics.apply_params(self._base_mx, self.sim.info, params), k_reset,
+                                params)
+            return EpisodeData(sim=sim, vel_hist=self._empty_hist())
         tw = scene.sample_train_world(k_world, n, len(self.world.info.obstacle_geom), cfg.scene,
                                       cfg.dyn.max_speed_mps)
         params = dynamics.sample_params(k_par, cfg.dyn, n, v_max=tw.max_speed)
         mx = dynamics.apply_params(scene.apply_train_world(self._base_mx, self.world.info, tw), self.sim.info, params)
         margin = jax.random.uniform(k_margin, (n,), jnp.float32, *cfg.margin_range)
-        data = env_lib.reset(self.sim, mx, k_reset, params, goal_w=tw.goal_w, active=tw.active, margin=margin)
-        return data, {"world": tw}
+        sim = env_lib.reset(self.sim, mx, k_reset, params, goal_w=tw.goal_w, active=tw.active, margin=margin)
+        return EpisodeData(sim=sim, vel_hist=self._empty_hist(), layout=tw)
+
+    def _empty_hist(self) -> jax.Array:
+        return jnp.zeros((self._window, self.n_drones, 3), jnp.float32)
 
     # -- interface ---------------------------------------------------------------------------------------------
     def reset(self, rng: jax.Array) -> State:
         """A new episode: drone parameters (and for train_worlds the world) drawn from `rng`."""
         rng, k_start, k_obs = jax.random.split(rng, 3)
-        data, extra = self._start(k_start)
-        mx = self._episode_model(data, extra)
-        obs = env_lib.observe(self.sim, mx, data, True, k_obs)
-        n = self.n_drones
-        info = {"rng": rng, "vel_hist": jnp.zeros((self._window, n, 3), jnp.float32), **extra}
+        data = self._start(k_start)
+        obs = env_lib.observe(self.sim, self._episode_model(data), data.sim, True, k_obs)
         zero = jnp.zeros((), jnp.float32)
         metrics = {**{f"l_{k}": zero for k in losses.TERMS}, "sr": zero + 1.0, "arrival": zero}
         return State(data=data, obs={"panorama": obs.panorama, "state": obs.state_vec}, reward=zero, done=zero,
-                     metrics=metrics, info=info)
+                     metrics=metrics, info={"rng": rng})
 
     def _action(self, action: jax.Array) -> Tuple[jax.Array, Optional[jax.Array]]:
         """(accel_yaw (N, 3), vel_est_yaw (N, 3) or None) from any accepted action shape (checked at trace time)."""
@@ -207,13 +235,13 @@ class PanoDPEnv:
     def step(self, state: State, action: jax.Array) -> State:
         """One control period under `action` (see the module docstring); pure."""
         a_yaw, v_hat_yaw = self._action(jnp.asarray(action))
-        data, info = state.data, state.info
-        rng, k_obs, k_dyn = jax.random.split(info["rng"], 3)
-        mx = self._episode_model(data, info)
+        data, ep = state.data.sim, state.data
+        rng, k_obs, k_dyn = jax.random.split(state.info["rng"], 3)
+        mx = self._episode_model(ep)
         vel_yaw_before = observation.to_yaw(dynamics.pos_vel(mx, data.d, self.sim.info)[1], data.yaw)
         a_w = observation.from_yaw(a_yaw, data.yaw)
         new, out = env_lib.apply_action(self.sim, mx, data, a_w, k_dyn)
-        hist = info["vel_hist"].at[data.step % self._window].set(out.vel_w)
+        hist = ep.vel_hist.at[data.step % self._window].set(out.vel_w)
         v_bar = hist.sum(0) / jnp.minimum(data.step + 1, self._window).astype(jnp.float32)
         flying = data.active & ~data.frozen
         terms = self._loss_terms(mx, data, new, out, a_w, v_bar, vel_yaw_before, v_hat_yaw, flying)
@@ -226,8 +254,8 @@ class PanoDPEnv:
                    "arrival": jnp.sum(new.arrived & new.active) / count}
         finished = jnp.all(new.arrived | new.frozen | ~new.active) if self.name == "circle_swap" else False
         done = (finished | (new.step >= self.episode_steps)).astype(jnp.float32)
-        return State(data=new, obs={"panorama": obs.panorama, "state": obs.state_vec}, reward=reward, done=done,
-                     metrics=metrics, info={**info, "rng": rng, "vel_hist": hist})
+        return State(data=ep.replace(sim=new, vel_hist=hist), obs={"panorama": obs.panorama, "state": obs.state_vec},
+                     reward=reward, done=done, metrics=metrics, info={**state.info, "rng": rng})
 
     def _loss_terms(self, mx, data, new, out, a_w, v_bar, vel_yaw, v_hat_yaw, flying) -> Dict[str, jax.Array]:
         """The six terms of Eq. (loss) for this one step (training.py's per-step quantities, T = 1)."""
@@ -291,4 +319,4 @@ def make(name: str, **config) -> PanoDPEnv:
     return PanoDPEnv(name, cfg, world, sim, cfg.horizon)
 
 
-__all__ = ["State", "PanoDPEnv", "CircleSwapConfig", "TrainWorldsConfig", "make", "ENV_NAMES"]
+__all__ = ["State", "EpisodeData", "PanoDPEnv", "CircleSwapConfig", "TrainWorldsConfig", "make", "ENV_NAMES"]
