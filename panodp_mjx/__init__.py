@@ -1,6 +1,9 @@
 """panodp-mjx: MuJoCo-MJX swarm simulator and differentiable-physics trainer for panoramic-depth quadrotor policies."""
 
+import importlib
+
 __version__ = "0.1.0"
+_LAZY_MODULES = ("envs",)  # `panodp_mjx.envs.make(...)` after a bare `import panodp_mjx`
 
 
 def load_policy(directory):
@@ -12,4 +15,10 @@ def load_policy(directory):
     return _load(directory)
 
 
-__all__ = ["load_policy", "__version__"]
+def __getattr__(name):
+    if name in _LAZY_MODULES:
+        return importlib.import_module(f"panodp_mjx.{name}")
+    raise AttributeError(f"module 'panodp_mjx' has no attribute {name!r}")
+
+
+__all__ = ["load_policy", "envs", "__version__"]

@@ -40,9 +40,9 @@ def _run_both(path, pol, batch=3, seed=0, steps=STEPS):
     return err, scale
 
 
-def _random_policy_dir(tmp_path, variant, seed):
+def _random_policy_dir(tmp_path, variant, seed, pano=None):
     """A policy directory of `variant` with random weights: non-zero biases, an output layer of O(1) gain."""
-    pano = PanoramaConfig()
+    pano = pano or PanoramaConfig()
     sensor = forward_sensor() if variant == "dpd" else SensorConfig()
     cfg = policy.policy_config(variant, pano=pano, sensor=sensor if variant == "dpd" else None)
     params = policy.init_params(cfg, jax.random.PRNGKey(seed))
@@ -58,7 +58,7 @@ def _random_policy_dir(tmp_path, variant, seed):
     params = jax.tree_util.tree_map_with_path(perturb, params)
     meta = {"variant": variant, "policy": to_dict(cfg),
             "train_config": {"sensor": to_dict(sensor), "pano": to_dict(pano)}}
-    return checkpoint.export_policy(str(tmp_path / variant), params, json.loads(json.dumps(meta)))
+    return checkpoint.export_policy(str(tmp_path / f"{variant}_{seed}"), params, json.loads(json.dumps(meta)))
 
 
 def test_cli_export_of_the_shipped_policy_matches_jax_over_ten_steps(tmp_path, capsys):
@@ -89,6 +89,17 @@ def test_every_variant_matches_jax(tmp_path, variant):
         feed = {"panorama": np.ones((2, 1) + pol.input_hw, np.float32), "state": np.ones((2, 10), np.float32),
                 "carry": np.ones((2, pol.hidden), np.float32)}
         assert not np.any(sess.run(["carry_next"], feed)[0])
+
+
+def test_another_input_size_matches_jax(tmp_path):
+    """The tiny training config's panorama (24 x 64, pool 2 -> 12 x 32): other widths change the circular pads."""
+    pano = PanoramaConfig(height=24, width=64, pool=(2, 2))
+    directory = _random_policy_dir(tmp_path, "panodp", seed=7, pano=pano)
+    path, _ = onnx_export.export(directory, str(tmp_path / "small.onnx"))
+    pol = panodp_mjx.load_policy(directory)
+    assert pol.input_hw == (12, 32)
+    err, scale = _run_both(path, pol, seed=2)
+    assert err < 1e-4 and scale > 0.05, (err, scale)
 
 
 def test_unknown_layers_are_refused():
