@@ -66,7 +66,7 @@ class State:
 
     @property
     def pipeline_state(self) -> EpisodeData:
-        """Brax's name for `data` (brax.envs.wrappers read and replace it), so Brax's wrappers work without Playground."""
+        """Brax's name for `data` (brax.envs.wrappers read and replace it): Brax's wrappers work without Playground."""
         return self.data
 
 
@@ -235,16 +235,15 @@ class PanoDPEnv:
     def step(self, state: State, action: jax.Array) -> State:
         """One control period under `action` (see the module docstring); pure."""
         a_yaw, v_hat_yaw = self._action(jnp.asarray(action))
-        data, ep = state.data.sim, state.data
+        ep = state.data
+        sim = ep.sim
         rng, k_obs, k_dyn = jax.random.split(state.info["rng"], 3)
         mx = self._episode_model(ep)
-        vel_yaw_before = observation.to_yaw(dynamics.pos_vel(mx, data.d, self.sim.info)[1], data.yaw)
-        a_w = observation.from_yaw(a_yaw, data.yaw)
-        new, out = env_lib.apply_action(self.sim, mx, data, a_w, k_dyn)
-        hist = ep.vel_hist.at[data.step % self._window].set(out.vel_w)
-        v_bar = hist.sum(0) / jnp.minimum(data.step + 1, self._window).astype(jnp.float32)
-        flying = data.active & ~data.frozen
-        terms = self._loss_terms(mx, data, new, out, a_w, v_bar, vel_yaw_before, v_hat_yaw, flying)
+        vel_yaw_before = observation.to_yaw(dynamics.pos_vel(mx, sim.d, self.sim.info)[1], sim.yaw)
+        new, out = env_lib.apply_action(self.sim, mx, sim, observation.from_yaw(a_yaw, sim.yaw), k_dyn)
+        hist = ep.vel_hist.at[sim.step % self._window].set(out.vel_w)
+        v_bar = hist.sum(0) / jnp.minimum(sim.step + 1, self._window).astype(jnp.float32)
+        terms = self._loss_terms(mx, sim, new, out, v_bar, vel_yaw_before, v_hat_yaw)
         w = self.cfg.loss.weights()
         reward = -sum(w[k] * terms[k] for k in losses.TERMS)
         obs = env_lib.observe(self.sim, mx, new, True, k_obs)
@@ -257,22 +256,23 @@ class PanoDPEnv:
         return State(data=ep.replace(sim=new, vel_hist=hist), obs={"panorama": obs.panorama, "state": obs.state_vec},
                      reward=reward, done=done, metrics=metrics, info={**state.info, "rng": rng})
 
-    def _loss_terms(self, mx, data, new, out, a_w, v_bar, vel_yaw, v_hat_yaw, flying) -> Dict[str, jax.Array]:
-        """The six terms of Eq. (loss) for this one step (training.py's per-step quantities, T = 1)."""
+    def _loss_terms(self, mx, sim, new, out, v_bar, vel_yaw, v_hat_yaw) -> Dict[str, jax.Array]:
+        """The six terms of Eq. (loss) for this one step over the drones flying at its start (training.py's
+        per-step quantities with T = 1; l_v_hat is 0 without a velocity estimate in the action)."""
         radius = self.sim.info.drone_radius
-        d_drone, v_drone = training.nearest_drone_terms(out.pos_w, out.vel_w, radius, data.active)
+        d_drone, v_drone = training.nearest_drone_terms(out.pos_w, out.vel_w, radius, sim.active)
         d_obj, v_obj = training.nearest_obstacle_terms(self.sim, mx, new.d, out.pos_w, out.vel_w, radius)
         one = lambda x: x[None]
         inp = losses.LossInputs(
             vel_w=one(v_bar), vel_des_w=one(out.goal_vel_w), vel_yaw=one(vel_yaw),
             vel_est_yaw=one(vel_yaw if v_hat_yaw is None else v_hat_yaw), accel_w=one(out.accel_cmd_w),
-            dist_drone=one(d_drone - data.margin), v_app_drone=one(v_drone), dist_obj=one(d_obj - data.margin),
-            v_app_obj=one(v_obj), active=flying, accel_prev_w=data.prev_accel_w)
+            dist_drone=one(d_drone - sim.margin), v_app_drone=one(v_drone), dist_obj=one(d_obj - sim.margin),
+            v_app_obj=one(v_obj), active=sim.active & ~sim.frozen, accel_prev_w=sim.prev_accel_w)
         cfg = self.cfg.loss
         terms = {"v": losses.term_v(inp, dataclasses.replace(cfg, avg_window=1)),  # v_bar is already averaged
                  "v_hat": losses.term_v_hat(inp), "col": losses.term_col(inp, cfg), "obj": losses.term_obj(inp),
                  "acc": losses.term_acc(inp), "jrk": losses.term_jrk(inp, self.dt)}
-        terms["jrk"] = jnp.where(data.step > 0, terms["jrk"], 0.0)  # no command before the first step
+        terms["jrk"] = jnp.where(sim.step > 0, terms["jrk"], 0.0)  # no command before the first step
         return terms
 
 

@@ -16,6 +16,7 @@ depth panorama in metres can be turned into the input without JAX) and `panodp_p
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import tempfile
@@ -210,12 +211,7 @@ def export(checkpoint_dir: str, out: str, check: bool = True) -> tuple[str, floa
     pol = load_policy(checkpoint_dir)
     model = build_model(pol)
     err = None
-    if check:
-        try:
-            import onnxruntime  # noqa: F401
-        except ImportError:
-            check = False
-    if check:
+    if check and importlib.util.find_spec("onnxruntime") is not None:
         err = verify(model, pol)
         if not err <= VERIFY_ATOL:
             raise PanoDPError(f"ONNX export of {checkpoint_dir}: the graph differs from the JAX policy by {err:.3g} "
