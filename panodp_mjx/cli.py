@@ -1,4 +1,4 @@
-"""The `panodp` console script: scene, depth, eval, train, bench, render."""
+"""The `panodp` console script: scene, depth, eval, train, bench, render, export."""
 
 from __future__ import annotations
 
@@ -126,6 +126,14 @@ def cmd_render(a) -> int:
     return render.main(a, controller_kwargs(a))
 
 
+def cmd_export(a) -> int:
+    from panodp_mjx import onnx_export
+    path, err = onnx_export.export(a.checkpoint, a.out)
+    check = "not checked (onnxruntime missing)" if err is None else f"matches the JAX policy to {err:.1e}"
+    print(f"wrote {path}: inputs {', '.join(onnx_export.INPUTS)}, outputs {', '.join(onnx_export.OUTPUTS)}; {check}")
+    return 0
+
+
 BACKEND_HELP = ("depth caster: 'kernel' (fused Pallas kernel, exact), 'jax' (culled XLA caster) or 'auto' (the "
                 "kernel on GPUs, jax elsewhere; default)")
 
@@ -181,6 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--resume", default=None, help="resume the run in this directory")
     s.add_argument("--init", default=None, metavar="POLICY_DIR",
                    help="warm-start a new run from an exported policy (same variant and policy config), fresh optimizer")
+    s.add_argument("--no-tensorboard", action="store_true",
+                   help="do not write TensorBoard event files into the run directory (default: written)")
     s.set_defaults(fn=cmd_train)
 
     s = sub.add_parser("bench", help="benchmarks: stress | occlusion")
@@ -223,6 +233,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trajectory", default=None, metavar="T.npz",
                    help="render this saved episode instead of simulating (same scene arguments as when saved)")
     s.set_defaults(fn=cmd_render)
+
+    s = sub.add_parser("export", help="write an exported policy as an ONNX graph (needs panodp-mjx[export])")
+    s.add_argument("--checkpoint", required=True, help="exported policy directory, e.g. RUN/policy or "
+                   "assets/policies/panodp")
+    s.add_argument("--out", required=True, help="output .onnx file")
+    s.set_defaults(fn=cmd_export)
     return p
 
 
