@@ -171,7 +171,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--minutes", type=float, default=None, help="stop after this many wall minutes")
     s.add_argument("--seed", type=int, default=None, help="run seed (default: the config's, 0): scenes, "
                    "initial states and, without --init, the policy's initial weights")
-    s.add_argument("--resume", default=None, help="resume the run in this directory")
+    s.add_argument("--resume", default=None, help="resume the run in this directory (from its newest checkpoint)")
+    s.add_argument("--overwrite", action="store_true", help="start a new run in --out even if it holds an old run; "
+                   "the old run is moved aside to OUT.old-<date-time>, never deleted")
     s.add_argument("--init", default=None, metavar="POLICY_DIR",
                    help="warm-start a new run from an exported policy (same variant and policy config), fresh optimizer")
     s.set_defaults(fn=cmd_train)

@@ -11,3 +11,11 @@ class ConfigError(PanoDPError, ValueError):
 
 class SceneError(PanoDPError, ValueError):
     """A scene (generated or user MJCF) is invalid."""
+
+
+class FileFormatError(PanoDPError, ValueError):
+    """An input file (checkpoint, exported policy, log, trajectory) is missing, truncated or not what was expected."""
+
+
+class RunDirError(PanoDPError):
+    """A training run folder does not allow the requested action (new run into an old run, resume without one)."""

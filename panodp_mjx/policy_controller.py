@@ -11,7 +11,7 @@ import jax
 from panodp_mjx import checkpoint, observation, policy
 from panodp_mjx.config import PanoramaConfig, SensorConfig, from_dict
 from panodp_mjx.controllers.base import Observation, register
-from panodp_mjx.errors import ConfigError
+from panodp_mjx.errors import ConfigError, FileFormatError
 
 ASSETS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets", "policies")
 
@@ -46,13 +46,29 @@ class PolicyController:
         return carry, observation.from_yaw(a_yaw, obs.yaw)
 
 
-def load(checkpoint_dir: str, name: str | None = None) -> PolicyController:
-    """Loads an exported policy directory (params.msgpack + meta.json)."""
+def load(checkpoint_dir: str, name: str | None = None, variant: str | None = None) -> PolicyController:
+    """Loads an exported policy directory (params.msgpack + meta.json).
+
+    Args:
+      variant: if given, meta.json's `variant` must be this one (the controller the weights run under).
+    Raises:
+      ConfigError: another variant than `variant`. FileFormatError: meta.json or the weights malformed.
+    """
     meta = checkpoint.read_meta(checkpoint_dir)
-    pcfg = from_dict(policy.PolicyConfig, meta["policy"], where=f"{checkpoint_dir}/meta.json:policy")
+    mfile = os.path.join(checkpoint_dir, checkpoint.META_FILE)
+    if variant is not None and meta.get("variant") != variant:
+        other = meta.get("variant")
+        hint = f"; run it with --controller {other}" if other in ("panodp", "dpd") else ""
+        raise ConfigError(f"--checkpoint {checkpoint_dir}: holds a {other!r} policy ({mfile}: variant), not "
+                          f"{variant!r}{hint}")
+    if not isinstance(meta.get("policy"), dict):
+        raise FileFormatError(f"{mfile}: no 'policy' mapping (the policy config); not an exported policy")
+    pcfg = from_dict(policy.PolicyConfig, meta["policy"], where=f"{mfile}:policy")
     tc = meta.get("train_config", {})
-    sensor = from_dict(SensorConfig, tc.get("sensor"), where=f"{checkpoint_dir}/meta.json:train_config.sensor")
-    pano = from_dict(PanoramaConfig, tc.get("pano"), where=f"{checkpoint_dir}/meta.json:train_config.pano")
+    if not isinstance(tc, dict):
+        raise FileFormatError(f"{mfile}: 'train_config' must be a mapping")
+    sensor = from_dict(SensorConfig, tc.get("sensor"), where=f"{mfile}:train_config.sensor")
+    pano = from_dict(PanoramaConfig, tc.get("pano"), where=f"{mfile}:train_config.pano")
     target = policy.init_params(pcfg, jax.random.PRNGKey(0))
     params, _ = checkpoint.load_policy(checkpoint_dir, target)
     return PolicyController(pcfg=pcfg, params=params, sensor=sensor, pano=pano, name=name or pcfg.variant,
@@ -79,7 +95,7 @@ def _factory(variant: str):
         if not os.path.isdir(path):
             raise ConfigError(f"--checkpoint: {path} does not exist (no shipped {variant} policy; train one with "
                               f"`panodp train --config {variant}` and pass --checkpoint RUN/policy)")
-        ctrl = load(path, name=variant)
+        ctrl = load(path, name=variant, variant=variant)
         ctrl = with_camera_width(ctrl, camera_width) if camera_width else ctrl
         return with_stitch(ctrl, stitch) if stitch else ctrl
     return make

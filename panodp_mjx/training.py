@@ -42,7 +42,8 @@ class TrainConfig:
       margin_range: per-drone safety margin U(min, max) (m).
       max_obstacles: sphere slots per training world. seed: run seed.
       scene: training-world geometry (layout 'train'; group sizes, densities, psi_max = train_yaw_max_rad).
-      checkpoint_minutes: wall minutes between checkpoints. log_every: iterations between log lines.
+      checkpoint_every: iterations between checkpoints (0 = by time only). checkpoint_minutes: wall minutes
+        between checkpoints (whichever comes first; one more at the end). log_every: iterations between log lines.
     """
 
     name: str = "panodp"
@@ -60,6 +61,7 @@ class TrainConfig:
     margin_range: tuple = (0.1, 0.3)
     max_obstacles: int = 48
     seed: int = 0
+    checkpoint_every: int = 100
     checkpoint_minutes: float = 5.0
     log_every: int = 10
     scene: SceneConfig = SceneConfig(layout="train")
@@ -82,6 +84,10 @@ class TrainConfig:
                f"max group size must be <= drones_per_world={self.drones_per_world}")
         _check(self.horizon >= 1, c, "horizon", "must be >= 1")
         _check(self.iters >= 1, c, "iters", "must be >= 1")
+        _check(self.checkpoint_every >= 0, c, "checkpoint_every", f"must be >= 0 (0 = by time only), got "
+               f"{self.checkpoint_every}")
+        _check(self.checkpoint_minutes > 0, c, "checkpoint_minutes", f"must be > 0, got {self.checkpoint_minutes}")
+        _check(self.log_every >= 1, c, "log_every", f"must be >= 1, got {self.log_every}")
         _check(self.lr > 0 and 0 <= self.lr_final <= self.lr, c, "lr/lr_final", "need 0 <= lr_final <= lr, lr > 0")
         _check(self.grad_clip >= 0, c, "grad_clip", "must be >= 0")
         _check(0 < self.grad_decay <= 1, c, "grad_decay", "must lie in (0, 1]")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from panodp_mjx import checkpoint, policy, training
-from panodp_mjx.errors import ConfigError
+from panodp_mjx.errors import ConfigError, FileFormatError, RunDirError
 from train import trainer
 
 
@@ -23,8 +23,41 @@ def _held_out_loss(tr, params):
     return float(np.mean([float(tr.loss(params, k)[0]) for k in EVAL_KEYS]))
 
 
+# A tiny run killed with SIGKILL at iteration KILL_AT (checkpoints every 10 iterations: the last one at 10). The
+# child compiles while this process compiles the tiny_run trainer, so the two-core suite pays the compile once.
+KILL_AT = 13
+_KILLED = textwrap.dedent("""
+    import dataclasses, os, signal, sys
+    from panodp_mjx import training
+    from train import trainer
+    tc = trainer.load_config("tiny")
+    tr = training.make_trainer(tc)
+    step = tr.step
+    def killing_step(ts):
+        if int(ts.step) == int(sys.argv[2]):
+            os.kill(os.getpid(), signal.SIGKILL)
+        return step(ts)
+    trainer.run(tc, sys.argv[1], progress=False, trainer=dataclasses.replace(tr, step=killing_step))
+""")
+
+
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
+def killed_child(tmp_path_factory, request):
+    """(run folder, Popen) of the killed tiny run, started only if the SIGKILL test is selected."""
+    if not any(item.name.startswith("test_sigkill") for item in request.session.items):
+        return None
+    run_dir = str(tmp_path_factory.mktemp("killed") / "run")
+    err = open(os.path.join(os.path.dirname(run_dir), "stderr.txt"), "w")
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED, run_dir, str(KILL_AT)], stdout=subprocess.DEVNULL,
+                            stderr=err, env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    yield run_dir, proc, err.name
+    if proc.poll() is None:
+        proc.kill()
+    err.close()
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory, killed_child):
     run_dir = str(tmp_path_factory.mktemp("tiny"))
     tc = trainer.load_config("tiny")
     tr = training.make_trainer(tc)
@@ -65,6 +98,81 @@ def test_resume_continues_the_same_run(tiny_run, tmp_path):
     la = [r["loss"] for r in trainer.read_log(a)]
     lb = [r["loss"] for r in trainer.read_log(b)]
     np.testing.assert_allclose(la, lb, rtol=1e-5)
+
+
+def test_sigkill_between_checkpoints_then_resume_loses_nothing(tiny_run, killed_child):
+    """kill -9 after iteration 13 (newest checkpoint: 10), --resume to 30: every iteration logged once, and the
+    weights and log equal the uninterrupted tiny_run's."""
+    tc, ref_dir, _, _, tr = tiny_run
+    run_dir, proc, err = killed_child
+    assert proc.wait(timeout=600) == -9, open(err).read()[-3000:]
+    assert [checkpoint.checkpoint_step(p) for p in checkpoint.list_checkpoints(run_dir)] == [10]
+    assert [r["iter"] for r in trainer.read_log(run_dir)] == list(range(1, KILL_AT + 1))
+    trainer.run(trainer.load_config(os.path.join(run_dir, trainer.CONFIG_FILE)), run_dir, resume=True,
+                progress=False, trainer=tr)
+    rows, ref = trainer.read_log(run_dir), trainer.read_log(ref_dir)
+    assert [r["iter"] for r in rows] == list(range(1, 31))
+    assert all(rows[i]["wall_s"] <= rows[i + 1]["wall_s"] for i in range(29))  # wall time continues
+    np.testing.assert_array_equal([r["loss"] for r in rows], [r["loss"] for r in ref])
+    target = tr.init_state()
+    got = checkpoint.restore_train_state(checkpoint.list_checkpoints(run_dir)[-1], target)
+    want = checkpoint.restore_train_state(checkpoint.list_checkpoints(ref_dir)[-1], target)
+    assert int(got.step) == int(want.step) == 30
+    for x, y in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def _corrupt(ckpt_dir: str) -> None:
+    """Truncates every data file of an Orbax checkpoint to half its size."""
+    for root, _, files in os.walk(ckpt_dir):
+        for name in files:
+            path = os.path.join(root, name)
+            size = os.path.getsize(path)
+            with open(path, "r+b") as f:
+                f.truncate(size // 2)
+
+
+def test_corrupt_newest_checkpoint_falls_back_to_the_previous_one(tiny_run, tmp_path, capfd):
+    import dataclasses
+    tc, _, _, _, tr = tiny_run
+    tc2 = dataclasses.replace(tc, checkpoint_every=2)
+    a, b = str(tmp_path / "a"), str(tmp_path / "b")
+    trainer.run(tc2, a, iters=4, progress=False, trainer=tr)
+    trainer.run(tc2, b, iters=4, progress=False, trainer=tr)
+    assert [checkpoint.checkpoint_step(p) for p in checkpoint.list_checkpoints(b)] == [2, 4]
+    _corrupt(checkpoint.list_checkpoints(b)[-1])
+    capfd.readouterr()
+    trainer.run(tc2, b, iters=4, resume=True, progress=False, trainer=tr)
+    out = capfd.readouterr()
+    assert "ckpt_00000004: unreadable checkpoint" in out.err and "falling back" in out.err
+    assert "resumed" in out.out and "ckpt_00000002 at iteration 2" in out.out
+    assert [r["iter"] for r in trainer.read_log(b)] == [1, 2, 3, 4]
+    target = tr.init_state()
+    sa = checkpoint.restore_train_state(checkpoint.list_checkpoints(a)[-1], target)
+    sb = checkpoint.restore_train_state(checkpoint.list_checkpoints(b)[-1], target)
+    for x, y in zip(jax.tree_util.tree_leaves(sa), jax.tree_util.tree_leaves(sb)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    for p in checkpoint.list_checkpoints(b):  # no readable checkpoint left: a clear error, no traceback
+        _corrupt(p)
+    with pytest.raises(FileFormatError, match="no readable checkpoint"):
+        trainer.run(tc2, b, iters=4, resume=True, progress=False, trainer=tr)
+
+
+def test_new_run_into_an_old_runs_folder_is_refused_and_overwrite_moves_it_aside(tiny_run, tmp_path):
+    tc, _, _, _, tr = tiny_run
+    d = str(tmp_path / "run")
+    trainer.run(tc, d, iters=2, progress=False, trainer=tr)
+    before = sorted(os.listdir(d))
+    log = open(os.path.join(d, trainer.LOG_FILE)).read()
+    with pytest.raises(RunDirError, match=r"already holds a run .*--resume .*--overwrite"):
+        trainer.run(tc, d, iters=1, progress=False, trainer=tr)
+    assert sorted(os.listdir(d)) == before and open(os.path.join(d, trainer.LOG_FILE)).read() == log
+    trainer.run(tc, d, iters=1, progress=False, trainer=tr, overwrite=True)
+    old = [n for n in os.listdir(tmp_path) if n.startswith("run.old-")]
+    assert len(old) == 1 and sorted(os.listdir(tmp_path / old[0])) == before
+    assert open(tmp_path / old[0] / trainer.LOG_FILE).read() == log
+    assert [r["iter"] for r in trainer.read_log(d)] == [1]
+    assert [checkpoint.checkpoint_step(p) for p in checkpoint.list_checkpoints(d)] == [1]
 
 
 def test_exported_policy_round_trip(tiny_run):

@@ -7,6 +7,7 @@ import json
 import math
 import os
 import signal
+import sys
 import time
 
 import jax
@@ -15,7 +16,7 @@ from tqdm.auto import tqdm
 
 from panodp_mjx import checkpoint, policy, training
 from panodp_mjx.config import from_dict, load_yaml, to_dict
-from panodp_mjx.errors import ConfigError
+from panodp_mjx.errors import ConfigError, FileFormatError, RunDirError
 
 CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "configs")
 LOG_FILE = "log.jsonl"
@@ -46,12 +47,78 @@ def _write_yaml(tc: training.TrainConfig, path: str) -> None:
         yaml.safe_dump(to_dict(tc), f, sort_keys=False)
 
 
-def read_log(run_dir: str) -> list[dict]:
+def read_log(run_dir: str, tolerate_torn_tail: bool = False) -> list[dict]:
+    """The rows of run_dir/log.jsonl ([] if there is none).
+
+    Args:
+      tolerate_torn_tail: drop an unreadable last line (a process killed while writing it) instead of refusing.
+    Raises:
+      FileFormatError: a line is not a JSON object (naming the file and line).
+    """
     path = os.path.join(run_dir, LOG_FILE)
     if not os.path.isfile(path):
         return []
     with open(path) as f:
-        return [json.loads(line) for line in f if line.strip()]
+        lines = [(i + 1, line) for i, line in enumerate(f) if line.strip()]
+    rows = []
+    for k, (no, line) in enumerate(lines):
+        try:
+            row = json.loads(line)
+            if not isinstance(row, dict) or "iter" not in row:
+                raise ValueError("not a log row with 'iter'")
+        except ValueError as e:
+            if tolerate_torn_tail and k == len(lines) - 1:
+                print(f"warning: {path}:{no}: dropped a torn last line ({e})", file=sys.stderr, flush=True)
+                break
+            raise FileFormatError(f"{path}:{no}: not a JSON log row ({e})") from None
+        rows.append(row)
+    return rows
+
+
+def truncate_log(run_dir: str, step: int) -> list[dict]:
+    """Cuts run_dir/log.jsonl back to the rows of iterations <= step (atomically); returns the rows kept."""
+    rows = [r for r in read_log(run_dir, tolerate_torn_tail=True) if r["iter"] <= step]
+    path = os.path.join(run_dir, LOG_FILE)
+    if os.path.isfile(path):
+        with open(path + ".tmp", "w") as f:
+            f.writelines(_json_line(r) for r in rows)
+        os.replace(path + ".tmp", path)
+    return rows
+
+
+def _json_line(row: dict) -> str:
+    return json.dumps(row, allow_nan=False) + "\n"
+
+
+def prepare_run_dir(run_dir: str, resume: bool, overwrite: bool) -> str | None:
+    """Applies the run-folder rules (docs/TRAINING.md) before anything is written; returns where an old run moved.
+
+    A new run needs an empty or missing folder; with `overwrite` an old run there is renamed to
+    run_dir.old-<date-time> (never deleted). `resume` needs a checkpoint in the folder.
+
+    Raises:
+      RunDirError: the folder holds another run (new run without `overwrite`), or has no checkpoint (`resume`).
+    """
+    if resume and overwrite:
+        raise RunDirError(f"--resume {run_dir} and --overwrite exclude each other: resume continues the run, "
+                          "overwrite moves it aside and starts a new one")
+    if os.path.exists(run_dir) and not os.path.isdir(run_dir):
+        raise RunDirError(f"{run_dir}: exists and is not a folder")
+    if resume:
+        if not checkpoint.list_checkpoints(run_dir):
+            raise RunDirError(f"--resume {run_dir}: no checkpoint (ckpt_<step>) there to resume from; "
+                              "start a new run with --out (and --overwrite to move this folder aside)")
+        return None
+    if os.path.isdir(run_dir) and os.listdir(run_dir):
+        if not overwrite:
+            held = sorted(os.listdir(run_dir))
+            raise RunDirError(f"{run_dir}: already holds a run ({', '.join(held[:6])}{', ...' if len(held) > 6 else ''}); "
+                              f"pass --resume {run_dir} to continue it, --overwrite to move it aside to "
+                              f"{os.path.normpath(run_dir)}.old-<date-time>, or another --out")
+        moved = checkpoint.set_aside(run_dir, "old-" + time.strftime("%Y%m%d-%H%M%S"))
+        print(f"[train] moved the old run in {run_dir} to {moved}", flush=True)
+        return moved
+    return None
 
 
 def plot_curves(run_dir: str, rows: list[dict] | None = None, title: str | None = None) -> str | None:
@@ -111,47 +178,69 @@ def _policy_iterations(policy_dir: str) -> int | None:
 
 def warm_start_params(policy_dir: str, tr: training.Trainer, ts):
     """The weights of an exported policy, placed like ts.params; refuses another variant or policy config."""
-    from panodp_mjx.errors import ConfigError
-    params, meta = checkpoint.load_policy(policy_dir, jax.device_get(ts.params))
+    meta = checkpoint.read_meta(policy_dir)
     mine = json.loads(json.dumps(to_dict(tr.pcfg)))
     if meta.get("variant") != tr.tc.variant or meta.get("policy") != mine:
         raise ConfigError(f"--init {policy_dir}: policy variant/config {meta.get('variant')!r} does not match the "
                           f"training config's {tr.tc.variant!r} (policy fields must be equal: {mine})")
+    params, _ = checkpoint.load_policy(policy_dir, jax.device_get(ts.params))
     return jax.device_put(params, jax.tree_util.tree_map(lambda x: x.sharding, ts.params))
+
+
+def _num(v) -> float:
+    return float("nan") if v is None else v
+
+
+def _finite_row(row: dict) -> dict:
+    """A log row with non-finite numbers (a skipped step's loss) written as null: strict JSON."""
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
 
 
 def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minutes: float | None = None,
         resume: bool = False, progress: bool = True, trainer: training.Trainer | None = None,
-        init_policy: str | None = None) -> dict:
+        init_policy: str | None = None, overwrite: bool = False) -> dict:
     """Trains until `iters` total iterations (default tc.iters) or `minutes` of wall time; returns a summary.
 
-    Checkpoints (Orbax) every tc.checkpoint_minutes and at the end, with the exported policy, the JSONL log and
-    the curves PNG in `run_dir`. With resume=True the newest checkpoint in run_dir is restored (same step count,
-    optimizer state and RNG) and the log is appended. `trainer` reuses an already compiled Trainer of `tc`.
+    Checkpoints (Orbax) every tc.checkpoint_every iterations or tc.checkpoint_minutes, whichever comes first, and
+    at the end, with the exported policy, the JSONL log and the curves PNG in `run_dir`. With resume=True the
+    newest readable checkpoint in run_dir is restored (same step count, optimizer state and RNG), the log is cut
+    back to that step and appended. A new run refuses a folder holding another run unless `overwrite`, which
+    moves it aside (prepare_run_dir). `trainer` reuses an already compiled Trainer of `tc`.
     `init_policy` (an exported policy directory, e.g. assets/policies/panodp) warm-starts a new run from those
     weights with a fresh optimizer; its variant and policy config must match `tc`'s (ConfigError otherwise).
+
+    Raises:
+      RunDirError: see prepare_run_dir. ConfigError: negative iters / minutes, or a mismatching init_policy.
+      FileFormatError: no readable checkpoint to resume from.
     """
+    if iters is not None and iters < 0:
+        raise ConfigError(f"--iters must be >= 0, got {iters}")
+    if minutes is not None and not (math.isfinite(minutes) and minutes > 0):
+        raise ConfigError(f"--minutes must be a finite number > 0, got {minutes}")
+    prepare_run_dir(run_dir, resume, overwrite)
     os.makedirs(run_dir, exist_ok=True)
-    _write_yaml(tc, os.path.join(run_dir, CONFIG_FILE))
     tr = trainer if trainer is not None else training.make_trainer(tc)
     ts = tr.init_state()
     print(f"[train] {tc.name}: variant={tc.variant} params={policy.param_count(ts.params):,} "
           f"B={tc.batch_drones} ({tc.n_worlds} worlds x {tc.drones_per_world}) T={tc.horizon} "
           f"devices={len(tr.mesh.devices.ravel())}x{jax.devices()[0].device_kind}", flush=True)
-    ckpts = checkpoint.list_checkpoints(run_dir)
-    if resume and ckpts:
-        ts = jax.device_put(checkpoint.restore_train_state(ckpts[-1], ts), jax.sharding.NamedSharding(tr.mesh,
-                                                                                                     jax.sharding.PartitionSpec()))
-        print(f"[train] resumed {ckpts[-1]} at iteration {int(ts.step)}", flush=True)
-    elif not resume and os.path.exists(os.path.join(run_dir, LOG_FILE)):
-        os.remove(os.path.join(run_dir, LOG_FILE))
-    warm = {}
-    if init_policy and not (resume and ckpts):
-        ts = ts.replace(params=warm_start_params(init_policy, tr, ts))
-        warm = {"init_policy": init_policy, "init_iterations": _policy_iterations(init_policy)}
-        print(f"[train] initialised the policy from {init_policy}", flush=True)
+    wall_before, warm = 0.0, {}
+    if resume:
+        restored, path = checkpoint.restore_latest(run_dir, ts)
+        ts = jax.device_put(restored, jax.sharding.NamedSharding(tr.mesh, jax.sharding.PartitionSpec()))
+        kept = truncate_log(run_dir, int(ts.step))
+        wall_before = float(kept[-1].get("wall_s") or 0.0) if kept else 0.0
+        print(f"[train] resumed {path} at iteration {int(ts.step)} (log cut back to {len(kept)} rows)", flush=True)
+    else:
+        _write_yaml(tc, os.path.join(run_dir, CONFIG_FILE))
+        if init_policy:
+            ts = ts.replace(params=warm_start_params(init_policy, tr, ts))
+            warm = {"init_policy": init_policy, "init_iterations": _policy_iterations(init_policy)}
+            print(f"[train] initialised the policy from {init_policy}", flush=True)
     target = tc.iters if iters is None else min(iters, tc.iters)
-    start_it = int(ts.step)
+    start_it = saved_it = int(ts.step)
+    if resume:  # the restored checkpoint's own export: keep its warm-start record
+        warm = {k: v for k, v in _read_policy_meta(run_dir).items() if k in ("init_policy", "init_iterations")}
     t0 = time.perf_counter()
     deadline = t0 + 60.0 * minutes if minutes else math.inf
     last_ckpt = t0
@@ -161,6 +250,12 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
     bar = tqdm(total=target, initial=start_it, desc=tc.name, unit="it", disable=not progress)
     logf = open(os.path.join(run_dir, LOG_FILE), "a")
     row = {}
+
+    def save(it):
+        checkpoint.save_train_state(run_dir, it, ts)
+        export(run_dir, tr, ts, {"last_log": row, **warm})
+        plot_curves(run_dir, title=tc.name)
+
     try:
         while int(ts.step) < target and time.perf_counter() < deadline and not stop["flag"]:
             t_it = time.perf_counter()
@@ -172,31 +267,37 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
                 print(f"[train] first iteration (compile + run) {compile_s:.1f} s", flush=True)
             bar.update(1)
             if it % tc.log_every == 0 or it == target or it == start_it + 1:
-                row = _log_row(log, it, time.perf_counter() - t0, dt, int(ts.skipped))
-                logf.write(json.dumps(row) + "\n")
+                row = _finite_row(_log_row(log, it, wall_before + time.perf_counter() - t0, dt, int(ts.skipped)))
+                logf.write(_json_line(row))
                 logf.flush()
-                bar.set_postfix(loss=f"{row['loss']:.3f}", succ=f"{row.get('succ', float('nan')):.2f}",
-                                skip=row["skipped"])
-            if time.perf_counter() - last_ckpt > 60.0 * tc.checkpoint_minutes:
-                checkpoint.save_train_state(run_dir, it, ts)
-                export(run_dir, tr, ts, {"last_log": row, **warm})
-                plot_curves(run_dir, title=tc.name)
-                last_ckpt = time.perf_counter()
+                bar.set_postfix(loss=f"{row['loss']:.3f}" if row["loss"] is not None else "nan",
+                                succ=f"{_num(row.get('succ')):.2f}", skip=row["skipped"])
+            due = tc.checkpoint_every and it % tc.checkpoint_every == 0
+            if due or time.perf_counter() - last_ckpt > 60.0 * tc.checkpoint_minutes:
+                logf.flush()
+                save(it)
+                saved_it, last_ckpt = it, time.perf_counter()
     finally:
         bar.close()
         logf.close()
         signal.signal(signal.SIGTERM, old)
         it = int(ts.step)
-        checkpoint.save_train_state(run_dir, it, ts)
-        export(run_dir, tr, ts, {"last_log": row, **warm})
-        plot_curves(run_dir, title=tc.name)
+        if it != saved_it or not checkpoint.list_checkpoints(run_dir):
+            save(it)
     wall = time.perf_counter() - t0
     summary = {"run_dir": run_dir, "iterations": it, "wall_s": wall, "compile_s": compile_s,
                "skipped": int(ts.skipped), "last": row}
     with open(os.path.join(run_dir, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2)
+        json.dump(summary, f, indent=2, allow_nan=False)
     print(f"[train] stopped at iteration {it} after {wall:.0f} s; checkpoint and policy in {run_dir}", flush=True)
     return summary
+
+
+def _read_policy_meta(run_dir: str) -> dict:
+    try:
+        return checkpoint.read_meta(os.path.join(run_dir, "policy"))
+    except (ConfigError, FileFormatError):
+        return {}
 
 
 def main(args) -> int:
@@ -210,11 +311,16 @@ def main(args) -> int:
         if seed is not None and seed != tc.seed:
             raise ConfigError(f"--seed {seed}: the run in {run_dir} was started with seed {tc.seed}; "
                               "a resumed run keeps its seed")
+        for flag, value in (("--init", getattr(args, "init", None)), ("--overwrite", getattr(args, "overwrite", False))):
+            if value:
+                raise ConfigError(f"{flag} applies to a new run, not to --resume {run_dir}")
+        if args.out and os.path.abspath(args.out) != os.path.abspath(run_dir):
+            raise ConfigError(f"--out {args.out}: a resumed run stays in its folder ({run_dir}); leave --out out")
     else:
         if not args.config:
             raise ConfigError("panodp train: --config NAME_OR_PATH is required for a new run (or --resume DIR)")
         tc = load_config(args.config, None if seed is None else {"seed": seed})
         run_dir = args.out or os.path.join("runs", f"{tc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
     run(tc, run_dir, iters=args.iters, minutes=args.minutes, resume=bool(args.resume),
-        init_policy=getattr(args, "init", None))
+        init_policy=getattr(args, "init", None), overwrite=bool(getattr(args, "overwrite", False)))
     return 0

@@ -9,6 +9,7 @@ lr: 0.005
 lr_final: 0.0005
 max_obstacles: 16
 log_every: 1
+checkpoint_every: 10
 checkpoint_minutes: 1000
 sensor:
   width: 16
