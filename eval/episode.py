@@ -15,7 +15,7 @@ import numpy as np
 from mujoco import mjx
 from tqdm.auto import tqdm
 
-from panodp_mjx import dynamics, env as env_lib, metrics
+from panodp_mjx import dynamics, env as env_lib, jsonio, metrics
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.controllers import Controller, make
 from panodp_mjx.provenance import device_kind, today
@@ -359,5 +359,5 @@ def format_table(result: dict) -> str:
 
 
 def write_json(result: dict, path: str) -> None:
-    with open(path, "w") as f:
-        json.dump(result, f, indent=2)
+    """Strict JSON (non-finite numbers as null), written atomically."""
+    jsonio.write_json(result, path)

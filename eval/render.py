@@ -769,15 +769,18 @@ def write_frames(frames: Sequence[np.ndarray], path: str, fps: float) -> str:
 
 
 def load_scene_world(path: str) -> World:
-    """A scene file (from `panodp scene` or hand-written, docs/SCENES.md) as a World."""
-    if not os.path.isfile(path):
-        raise SceneError(f"{path}: no such scene file")
+    """A scene file (from `panodp scene` or hand-written, docs/SCENES.md) as a World (mjcf_input.check_file first)."""
+    from panodp_mjx import mjcf_input
+    mjcf_input.check_file(path, "scene")
     try:
         spec = mujoco.MjSpec.from_file(path)
         model = spec.compile()
     except ValueError as e:
         raise SceneError(f"{path}: not a valid MJCF scene ({str(e).strip()})") from None
-    info = info_from_model(model)
+    try:
+        info = info_from_model(model)
+    except SceneError as e:
+        raise SceneError(f"{path}: {e}") from None
     if info.n_drones == 0:
         raise SceneError(f"{path}: no drone bodies (drone_0, drone_1, ... with slide joints; docs/SCENES.md)")
     return World(spec=spec, model=model, info=info)
@@ -804,17 +807,35 @@ def save_trajectory(path: str, res, meta: dict) -> str:
 
 
 def load_trajectory(path: str, world: World, meta: dict):
-    """An EpisodeResult from `save_trajectory`'s file, checked against the scene it is rendered in."""
-    import json
-    from eval.episode import EpisodeResult
+    """An EpisodeResult from `save_trajectory`'s file, checked against the scene it is rendered in.
+
+    Raises:
+      RenderError: missing, truncated or foreign file, or one recorded with other scene arguments.
+    """
     from panodp_mjx import env as env_lib
     if not os.path.isfile(path):
         raise RenderError(f"--trajectory {path}: no such file")
-    z = np.load(path)
+    try:
+        z = np.load(path)
+        files = z.files
+    except Exception as e:  # zipfile, pickle and format errors of a truncated or foreign file
+        raise RenderError(f"--trajectory {path}: not a readable .npz file ({type(e).__name__}: {e})") from None
     names = [f.name for f in dataclasses.fields(env_lib.StepInfo)]
-    missing = [n for n in names if f"step_{n}" not in z.files]
+    missing = [n for n in names + ["meta", "metrics"] if (f"step_{n}" if n in names else n) not in files]
     if missing:
         raise RenderError(f"--trajectory {path}: not a `panodp render --save-trajectory` file (missing {missing})")
+    try:
+        return _trajectory_result(path, z, names, world, meta)
+    except RenderError:
+        raise
+    except Exception as e:  # a truncated member (zlib, zipfile, EOF), bad JSON metadata
+        raise RenderError(f"--trajectory {path}: corrupt ({type(e).__name__}: {e})") from None
+
+
+def _trajectory_result(path, z, names, world: World, meta: dict):
+    import json
+    from eval.episode import EpisodeResult
+    from panodp_mjx import env as env_lib
     saved = json.loads(str(z["meta"]))
     differs = {k: (saved.get(k), v) for k, v in meta.items() if saved.get(k) != v}
     if differs:

@@ -18,6 +18,8 @@ import sys
 
 import numpy as np
 
+from panodp_mjx import jsonio
+
 MOVING_MPS = 0.3  # "moving" in the timeline
 STALLED_MPS = 0.1  # "stalled" at the end
 NEIGHBOUR_M = 3.0  # radius of the neighbour count
@@ -102,8 +104,7 @@ def main(argv=None) -> int:
     s = summarize(z)
     print(render_text(s))
     if a.json:
-        with open(a.json, "w") as f:
-            json.dump(s, f, indent=2)
+        jsonio.write_json(s, a.json)
     return 0
 
 

@@ -45,6 +45,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from eval import tables
+from panodp_mjx import jsonio
 from panodp_mjx.config import DynamicsConfig, EvalConfig
 from panodp_mjx.provenance import device_kind, now, today
 
@@ -148,12 +149,8 @@ def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: Dynami
 
 
 def _write_json(obj: dict, path: str) -> None:
-    """Atomic write (tmp + rename): a killed process never leaves a half-written result."""
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=2)
-    os.replace(tmp, path)
+    """Atomic strict write (jsonio.write_json): a killed process never leaves a half-written result."""
+    jsonio.write_json(obj, path)
 
 
 def _read_json(path: str) -> dict | None:

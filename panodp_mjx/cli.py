@@ -3,33 +3,54 @@
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import os
 import sys
 
-from panodp_mjx.config import STITCH_MODES
+from panodp_mjx.config import MAX_AGENTS, MAX_DENSITY, STITCH_MODES
 from panodp_mjx.errors import PanoDPError
 
+MAX_SEED = 2**31 - 1
+MAX_MAPS = 1000
+MAX_EPISODE_S = 3600.0  # s
+MAX_IMAGE_PX = 8192
 
-def _bounded(name: str, kind: type, lo: float, what: str):
-    """An argparse type: parse with `kind` and require value >= lo, naming the option in the error."""
+
+def _number(name: str, kind: type = float, lo: float | None = None, hi: float | None = None,
+            lo_open: bool = False, what: str | None = None):
+    """An argparse type: a finite `kind` in [lo, hi] ((lo, hi] if lo_open), naming the option in every error."""
+    what = what or ("an integer" if kind is int else "a number")
+
     def parse(s):
         try:
             v = kind(s)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be {what}, got {s!r}") from None
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"{name} must be >= {lo:g}, got {v}")
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{name} must be finite, got {s!r}")
+        if lo is not None and (v <= lo if lo_open else v < lo):
+            raise argparse.ArgumentTypeError(f"{name} must be {'>' if lo_open else '>='} {lo:g}, got {v:g}")
+        if hi is not None and v > hi:
+            raise argparse.ArgumentTypeError(f"{name} must be <= {hi:g}, got {v:g}")
         return v
     return parse
 
 
-def _positive_int(name):
-    return _bounded(name, int, 1, "an integer")
+def _bounded(name: str, kind: type, lo: float, what: str):
+    """An argparse type: a finite `kind` >= lo, naming the option in the error."""
+    return _number(name, kind, lo, what=what)
 
 
-def _nonneg_float(name):
-    return _bounded(name, float, 0.0, "a number")
+def _positive_int(name, hi: int | None = None):
+    return _number(name, int, 1, hi)
+
+
+def _nonneg_float(name, hi: float | None = None):
+    return _number(name, float, 0.0, hi)
+
+
+def _seed(s):
+    return _number("--seed", int, 0, MAX_SEED)(s)
 
 
 def _speed(s):
@@ -39,20 +60,77 @@ def _speed(s):
         v = float(s)
     except ValueError:
         raise argparse.ArgumentTypeError(f"--speed must be a number (m/s) or 'rand', got {s!r}") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"--speed must be > 0, got {v}")
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"--speed must be a finite number > 0 (m/s) or 'rand', got {s!r}")
     return v
 
 
 def _add_scene_args(p, agents_default=64):
     p.add_argument("--layout", default="circle-swap", choices=["circle-swap", "bamboo"], help="scene layout")
-    p.add_argument("--agents", type=_positive_int("--agents"), default=agents_default, help="number of drones N")
-    p.add_argument("--density", type=_nonneg_float("--density"), default=1.0,
+    p.add_argument("--agents", type=_positive_int("--agents", MAX_AGENTS), default=agents_default,
+                   help=f"number of drones N (1 to {MAX_AGENTS})")
+    p.add_argument("--density", type=_nonneg_float("--density", MAX_DENSITY), default=1.0,
                    help="obstacle density rho_obs (spheres per 20 m^2 of crossing disc, docs/BENCHMARK.md)")
-    p.add_argument("--seed", type=int, default=0, help="scene seed")
+    p.add_argument("--seed", type=_seed, default=0, help="scene seed (>= 0)")
     p.add_argument("--obstacles", default=None, metavar="F.xml", help="merge the obstacle geoms of this MJCF file")
-    p.add_argument("--dynamic", type=_nonneg_float("--dynamic"), default=0.0,
+    p.add_argument("--dynamic", type=_nonneg_float("--dynamic", 1.0), default=0.0,
                    help="fraction of obstacles that move (mocap)")
+    _add_outside_arg(p)
+
+
+def _add_outside_arg(p) -> None:
+    p.add_argument("--allow-outside-includes", action="store_true",
+                   help="let --obstacles / --scene files read include / file= paths outside their own folder")
+
+
+def _mjcf_inputs(a) -> None:
+    """Checks --obstacles / --scene up front (MJCF, paths inside their folder) and marks them if outside paths are
+    allowed, so the library loaders accept them (mjcf_input)."""
+    from panodp_mjx import mjcf_input
+    allowed = getattr(a, "allow_outside_includes", False)
+    for attr, what in (("obstacles", "obstacle"), ("scene", "scene")):
+        if getattr(a, attr, None) is not None:
+            setattr(a, attr, mjcf_input.allow_outside(getattr(a, attr), allowed))
+            mjcf_input.check_file(getattr(a, attr), what)
+
+
+VIDEO_EXTS = (".mp4", ".mov", ".mkv", ".webm", ".gif", ".png")
+# Per command: (option, attribute, allowed extensions); checked before any work (check_output).
+OUTPUTS = {
+    "scene": [("--out", "out", (".xml",))],
+    "depth": [("--out", "out", (".npz",))],
+    "eval": [("--json", "json", (".json",))],
+    "render": [("--out", "out", VIDEO_EXTS), ("--save-trajectory", "save_trajectory", (".npz",))],
+}
+
+
+def check_output(flag: str, path: str, exts: tuple[str, ...]) -> None:
+    """Refuses an output path that cannot be written, before the work that produces it.
+
+    Raises:
+      PanoDPError: another extension than `exts`, an existing folder, a parent that is a file, or a folder that
+        cannot be written (naming the option and the path).
+    """
+    if os.path.splitext(path)[1].lower() not in exts:
+        raise PanoDPError(f"{flag} {path}: the file name must end in {' / '.join(exts)}")
+    if os.path.isdir(path):
+        raise PanoDPError(f"{flag} {path}: is a folder; give a file name")
+    parent = os.path.dirname(os.path.abspath(path))
+    while not os.path.exists(parent):  # created later: the nearest existing ancestor must be a writable folder
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise PanoDPError(f"{flag} {path}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise PanoDPError(f"{flag} {path}: no permission to write there")
+
+
+def check_outputs(a) -> None:
+    """check_output for every output option of the command `a.cmd` (OUTPUTS), plus render's --out rule."""
+    for flag, attr, exts in OUTPUTS.get(a.cmd, []):
+        if getattr(a, attr, None):
+            check_output(flag, getattr(a, attr), exts)
+    if a.cmd == "render" and not a.out and not a.save_trajectory:
+        raise PanoDPError("--out is required unless --save-trajectory is given")
 
 
 def cmd_scene(a) -> int:
@@ -142,13 +220,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("scene", help="write a generated scene as self-contained MJCF")
     _add_scene_args(s)
-    s.add_argument("--yaw", type=float, default=0.0, help="rotate the whole scene about z (rad)")
+    s.add_argument("--yaw", type=_number("--yaw"), default=0.0, help="rotate the whole scene about z (rad)")
     s.add_argument("--out", required=True, help="output .xml")
     s.set_defaults(fn=cmd_scene)
 
     s = sub.add_parser("depth", help="one drone's four depth images and panorama from a scene file")
     s.add_argument("--scene", required=True, help="scene .xml (from `panodp scene` or hand-written)")
-    s.add_argument("--agent", type=int, default=0, help="drone index I (body drone_I)")
+    _add_outside_arg(s)
+    s.add_argument("--agent", type=_number("--agent", int, 0), default=0, help="drone index I (body drone_I)")
     s.add_argument("--out", required=True, help="output .npz")
     s.set_defaults(fn=cmd_depth)
 
@@ -156,8 +235,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--controller", required=True, choices=list(CONTROLLER_NAMES))
     _add_scene_args(s)
     s.add_argument("--speed", type=_speed, default=None, help="drone speed m/s, or 'rand' = U[0.75, 3.25]")
-    s.add_argument("--maps", type=_positive_int("--maps"), default=3)
-    s.add_argument("--episode-s", type=float, default=None, help="episode length (s); default 1.6 * 2R / v_min")
+    s.add_argument("--maps", type=_positive_int("--maps", MAX_MAPS), default=3)
+    s.add_argument("--episode-s", type=_number("--episode-s", float, 0.0, MAX_EPISODE_S, lo_open=True), default=None,
+                   help="episode length (s); default 1.6 * 2R / v_min")
     _add_policy_args(s)
     s.add_argument("--json", default=None, help="write results JSON here")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -167,9 +247,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--config", default=None, help="config name in train/configs or a YAML path "
                    "(required unless --resume, which reads the run directory's config.yaml)")
     s.add_argument("--out", default=None, help="run directory (checkpoints, log, curves)")
-    s.add_argument("--iters", type=int, default=None, help="stop after this many iterations in total")
-    s.add_argument("--minutes", type=float, default=None, help="stop after this many wall minutes")
-    s.add_argument("--seed", type=int, default=None, help="run seed (default: the config's, 0): scenes, "
+    s.add_argument("--iters", type=_number("--iters", int, 0), default=None,
+                   help="stop after this many iterations in total")
+    s.add_argument("--minutes", type=_number("--minutes", float, 0.0, lo_open=True), default=None,
+                   help="stop after this many wall minutes")
+    s.add_argument("--seed", type=_seed, default=None, help="run seed (default: the config's, 0): scenes, "
                    "initial states and, without --init, the policy's initial weights")
     s.add_argument("--resume", default=None, help="resume the run in this directory (from its newest checkpoint)")
     s.add_argument("--overwrite", action="store_true", help="start a new run in --out even if it holds an old run; "
@@ -192,25 +274,27 @@ def build_parser() -> argparse.ArgumentParser:
     _add_policy_args(s)
     s.add_argument("--speed", type=_speed, default=2.0)
     s.add_argument("--view", default="overhead", choices=["overhead", "chase"])
-    s.add_argument("--agent", type=int, default=0, help="drone followed by the chase view")
-    s.add_argument("--episode-s", type=float, default=None)
-    s.add_argument("--width", type=int, default=640)
-    s.add_argument("--height", type=int, default=480)
-    s.add_argument("--fps", type=int, default=15)
-    s.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per video second")
-    s.add_argument("--frames", type=int, default=0, help="stop after this many frames (0 = whole episode)")
-    s.add_argument("--at", type=float, default=None, help="time (s) of the frame written for a .png --out "
+    s.add_argument("--agent", type=_number("--agent", int, 0), default=0, help="drone followed by the chase view")
+    s.add_argument("--episode-s", type=_number("--episode-s", float, 0.0, MAX_EPISODE_S, lo_open=True), default=None)
+    s.add_argument("--width", type=_positive_int("--width", MAX_IMAGE_PX), default=640)
+    s.add_argument("--height", type=_positive_int("--height", MAX_IMAGE_PX), default=480)
+    s.add_argument("--fps", type=_positive_int("--fps", 240), default=15)
+    s.add_argument("--speedup", type=_number("--speedup", float, 0.0, lo_open=True), default=1.0,
+                   help="simulated seconds per video second")
+    s.add_argument("--frames", type=_number("--frames", int, 0), default=0,
+                   help="stop after this many frames (0 = whole episode)")
+    s.add_argument("--at", type=_nonneg_float("--at"), default=None, help="time (s) of the frame written for a .png --out "
                    "(default: half the episode)")
     s.add_argument("--pano-agents", default=None, metavar="I,J,...",
                    help="drones whose panoramic depth tiles are shown ('none' = no strip; default: 4 spread over "
                         "the swarm, or the chase agent)")
-    s.add_argument("--elevation", type=float, default=None, help="overhead camera elevation in degrees "
+    s.add_argument("--elevation", type=_number("--elevation", float, -90.0, 90.0), default=None, help="overhead camera elevation in degrees "
                    "(default -75; -90 = straight down)")
-    s.add_argument("--pano-every", type=int, default=1, help="recompute the depth tiles every K frames (CPU cost)")
-    s.add_argument("--drone-scale", type=float, default=None, help="draw drones this many times the proxy size "
+    s.add_argument("--pano-every", type=_positive_int("--pano-every"), default=1, help="recompute the depth tiles every K frames (CPU cost)")
+    s.add_argument("--drone-scale", type=_number("--drone-scale", float, 0.0, lo_open=True), default=None, help="draw drones this many times the proxy size "
                    "(default: auto in the overhead view, 1 in the chase view)")
     s.add_argument("--frusta", action="store_true", help="draw the four camera marks on every drone")
-    s.add_argument("--trail-s", type=float, default=2.0, help="trail length in simulated seconds")
+    s.add_argument("--trail-s", type=_nonneg_float("--trail-s"), default=2.0, help="trail length in simulated seconds")
     s.add_argument("--out", default=None, help="output .mp4, .gif or .png (one frame, see --at); required unless "
                    "--save-trajectory is given")
     s.add_argument("--save-trajectory", default=None, metavar="T.npz",
@@ -224,12 +308,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        check_outputs(args)
+        _mjcf_inputs(args)
         return int(args.fn(args) or 0)
     except PanoDPError as e:
         print(f"panodp {args.cmd}: error: {e}", file=sys.stderr)
         return 2
-    except FileNotFoundError as e:
-        print(f"panodp {args.cmd}: error: {e}", file=sys.stderr)
+    except OSError as e:  # a file or folder the user named: one line naming it, no traceback
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"panodp {args.cmd}: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import types
 import typing
 from typing import Any, Mapping, Sequence, Tuple, TypeVar
 
@@ -14,10 +15,26 @@ from panodp_mjx.errors import ConfigError
 
 T = TypeVar("T")
 
+# Largest swarm a scene may hold: the circle swap at N = 4096 has a 163 m ring on 4 layers; pairwise checks and
+# per-drone sensing grow with N (bounded here, before anything is allocated).
+MAX_AGENTS = 4096
+# Largest obstacle density rho_obs (spheres per density_area_m2): ~ a sphere per 2 m^2, far past where the
+# rejection sampler can still keep starts and goals clear.
+MAX_DENSITY = 10.0
+
 
 def _check(cond: bool, cls: str, field: str, msg: str) -> None:
     if not cond:
         raise ConfigError(f"{cls}.{field}: {msg}")
+
+
+def _check_finite(obj: Any, cls: str) -> None:
+    """Refuses NaN and +-inf in every float field (and float tuple) of the dataclass `obj`, naming the field."""
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        values = v if isinstance(v, (tuple, list)) else (v,)
+        if any(isinstance(x, float) and not math.isfinite(x) for x in values):
+            raise ConfigError(f"{cls}.{f.name}: must be finite, got {v!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +69,7 @@ class WindConfig:
 
     def __post_init__(self):
         c = "WindConfig"
+        _check_finite(self, c)
         _check(len(self.mean_mps) == 3, c, "mean_mps", "must be three numbers")
         _check(len(self.std_mps) == 3 and min(self.std_mps) >= 0, c, "std_mps", "must be three numbers >= 0")
         _check(self.corr_length_m > 0, c, "corr_length_m", "must be > 0")
@@ -107,6 +125,7 @@ class BambooConfig:
 
     def __post_init__(self):
         c = "BambooConfig"
+        _check_finite(self, c)
         _check(self.pattern in ("swap", "circle"), c, "pattern", f"{self.pattern!r} is not 'swap' or 'circle'")
         for name in ("forest_length_m", "forest_width_m", "max_line_width_m"):
             _check(getattr(self, name) > 0, c, name, "must be > 0")
@@ -180,11 +199,14 @@ class SceneConfig:
 
     def __post_init__(self):
         c = "SceneConfig"
+        _check_finite(self, c)
         _check(self.layout in ("circle-swap", "train", "bamboo"), c, "layout",
                f"{self.layout!r} is not one of 'circle-swap', 'train', 'bamboo'")
-        _check(isinstance(self.n_agents, int) and self.n_agents >= 1, c, "n_agents",
-               f"must be an integer >= 1, got {self.n_agents!r}")
-        _check(self.density >= 0, c, "density", f"must be >= 0, got {self.density!r}")
+        _check(isinstance(self.n_agents, int) and not isinstance(self.n_agents, bool)
+               and 1 <= self.n_agents <= MAX_AGENTS, c, "n_agents",
+               f"must be an integer in [1, {MAX_AGENTS}], got {self.n_agents!r}")
+        _check(0 <= self.density <= MAX_DENSITY, c, "density", f"must lie in [0, {MAX_DENSITY:g}], got {self.density!r}")
+        _check(isinstance(self.seed, int) and self.seed >= 0, c, "seed", f"must be an integer >= 0, got {self.seed!r}")
         _check(self.density_area_m2 > 0, c, "density_area_m2", "must be > 0")
         _check(self.spacing_m > 2 * self.drone_radius_m, c, "spacing_m",
                f"must exceed two drone radii ({2 * self.drone_radius_m} m), got {self.spacing_m}")
@@ -241,6 +263,7 @@ class DynamicsConfig:
 
     def __post_init__(self):
         c = "DynamicsConfig"
+        _check_finite(self, c)
         _check(self.ctrl_hz > 0, c, "ctrl_hz", "must be > 0")
         _check(isinstance(self.n_substeps, int) and self.n_substeps >= 1, c, "n_substeps", "must be an int >= 1")
         for name in ("lag_rate", "drag", "max_speed_mps"):
@@ -350,6 +373,7 @@ class PanoramaConfig:
 
     def __post_init__(self):
         c = "PanoramaConfig"
+        _check_finite(self, c)
         _check(self.stitch in STITCH_MODES, c, "stitch", f"must be one of {STITCH_MODES}, got {self.stitch!r}")
         _check(self.height % self.pool[0] == 0 and self.width % self.pool[1] == 0, c, "pool",
                f"must divide (height, width) = {(self.height, self.width)}, got {self.pool}")
@@ -383,6 +407,7 @@ class EvalConfig:
 
     def __post_init__(self):
         c = "EvalConfig"
+        _check_finite(self, c)
         _check(self.speed_mps is None or self.speed_mps > 0, c, "speed_mps", "must be > 0 or null")
         _check(self.episode_s is None or self.episode_s > 0, c, "episode_s", "must be > 0 or null")
         _check(self.arrive_radius_m > 0, c, "arrive_radius_m", "must be > 0")
@@ -393,18 +418,43 @@ class EvalConfig:
 
 
 def _coerce(cls_name: str, field: dataclasses.Field, value: Any, hints: Mapping[str, Any]) -> Any:
-    tp = hints[field.name]
+    return _value(f"{cls_name}.{field.name}", hints[field.name], value)
+
+
+def _value(where: str, tp: Any, value: Any) -> Any:
+    """`value` (from YAML / JSON) checked against the declared type `tp`: dataclass, tuple, Optional or scalar.
+
+    Integers are accepted for floats, booleans are not numbers, NaN / inf are refused, tuples get their length and
+    element types checked; errors name `where`.
+    """
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
-            raise ConfigError(f"{cls_name}.{field.name}: expected a mapping, got {type(value).__name__}")
-        return from_dict(tp, value, where=f"{cls_name}.{field.name}")
-    if (origin in (tuple, Tuple) or tp is tuple) and isinstance(value, (list, tuple)):
-        return tuple(value)
-    if tp is float and isinstance(value, int) and not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected a mapping, got {type(value).__name__}")
+        return from_dict(tp, value, where=where)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value is None and len(args) < len(typing.get_args(tp)):
+            return None
+        return _value(where, args[0], value) if len(args) == 1 else value
+    if origin in (tuple, Tuple) or tp is tuple:
+        args = typing.get_args(tp)
+        variadic = len(args) == 2 and args[1] is Ellipsis
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list{'' if variadic or not args else f' of {len(args)} values'}"
+                              f", got {value!r}")
+        if args and not variadic and len(value) != len(args):
+            raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)} ({list(value)!r})")
+        elems = [args[0]] * len(value) if variadic else list(args) if args else [Any] * len(value)
+        return tuple(_value(f"{where}[{i}]", t, x) for i, (t, x) in enumerate(zip(elems, value)))
+    if tp in (int, float) and isinstance(value, bool):
+        raise ConfigError(f"{where}: expected {tp.__name__}, got the boolean {value!r}")
+    if tp is float and isinstance(value, int):
         return float(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{where}: must be finite, got {value!r}")
     if tp in (int, float, str, bool) and not isinstance(value, tp):
-        raise ConfigError(f"{cls_name}.{field.name}: expected {tp.__name__}, got {value!r}")
+        raise ConfigError(f"{where}: expected {tp.__name__}, got {value!r}")
     return value
 
 

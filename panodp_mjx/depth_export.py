@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from panodp_mjx import dynamics, observation, panorama, raycast
+from panodp_mjx import dynamics, mjcf_input, observation, panorama, raycast
 from panodp_mjx.cameras import camera_dirs_b
 from panodp_mjx.config import DynamicsConfig, PanoramaConfig, SensorConfig
 from panodp_mjx.errors import SceneError
@@ -18,9 +18,8 @@ from panodp_mjx.world import drone_name, info_from_model
 
 
 def load_scene(path: str) -> mujoco.MjModel:
-    """Loads an MJCF scene, turning MuJoCo's errors into SceneError naming the file."""
-    if not os.path.isfile(path):
-        raise SceneError(f"{path}: no such scene file")
+    """Loads an MJCF scene, turning MuJoCo's errors into SceneError naming the file (mjcf_input.check_file first)."""
+    mjcf_input.check_file(path, "scene")
     try:
         return mujoco.MjModel.from_xml_path(path)
     except ValueError as e:
@@ -36,7 +35,12 @@ def export_depth(scene_path: str, agent: int, out: str, sensor: SensorConfig = S
     excluded) and `geomgroup` (6 flags).
     """
     m = load_scene(scene_path)
-    info = info_from_model(m)
+    try:
+        info = info_from_model(m)
+    except SceneError as e:
+        raise SceneError(f"{scene_path}: {e}") from None
+    if info.n_drones == 0:
+        raise SceneError(f"{scene_path}: no drone bodies (drone_0, drone_1, ... with slide joints; docs/SCENES.md)")
     if not 0 <= agent < info.n_drones:
         raise SceneError(f"{scene_path}: --agent {agent} out of range; the scene has drones 0..{info.n_drones - 1}")
     mx = mjx.put_model(m)

@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 
 from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig
+from panodp_mjx import mjcf_input
 from panodp_mjx.errors import SceneError
 from panodp_mjx.world import GEOM_TYPES, Obstacle, World, WorldInfo, build_world
 
@@ -285,13 +286,18 @@ def check_start_spacing(start_w: np.ndarray, drone_radius: float, what: str = "s
     n = len(start_w)
     if n < 2:
         return
-    d = np.linalg.norm(start_w[:, None] - start_w[None], axis=-1) + np.diag(np.full(n, np.inf))
-    i, j = np.unravel_index(np.argmin(d), d.shape)
+    best, i, j = np.inf, 0, 0
+    for lo in range(0, n, 512):  # blocks of rows: memory ~ 512 x N, not N x N
+        d = np.linalg.norm(start_w[lo:lo + 512, None] - start_w[None], axis=-1)
+        d[np.arange(d.shape[0]), lo + np.arange(d.shape[0])] = np.inf
+        k = int(np.argmin(d))
+        if d.flat[k] < best:
+            best, (i, j) = float(d.flat[k]), (lo + k // n, k % n)
     limit = 2.0 * drone_radius + START_MARGIN_M
-    if d[i, j] < limit:
+    if best < limit:
         raise SceneError(
             f"SceneConfig.spacing_m / layer_gap_m: drone {min(i, j)} and drone {max(i, j)} {what}s are "
-            f"{d[i, j]:.3f} m apart, need >= 2 * drone_radius_m + {START_MARGIN_M} = {limit:.3f} m")
+            f"{best:.3f} m apart, need >= 2 * drone_radius_m + {START_MARGIN_M} = {limit:.3f} m")
 
 
 def check_obstacles_clear(obstacles: Sequence[Obstacle], start_w: np.ndarray, goal_w: np.ndarray,
@@ -421,12 +427,12 @@ def load_obstacles_xml(path: str | os.PathLike) -> list[Obstacle]:
     cameras, sites, actuators etc. are ignored. Obstacle names are `user_<geom name>` or `user_geom<index>`.
 
     Raises:
-      SceneError: unreadable file, invalid MJCF, a joint anywhere (names the body and joint), or a geom of another
+      SceneError: unreadable file, not MJCF (URDF, HTML, empty), an include / file= path outside the file's
+        folder (mjcf_input.check_file; allowed for a mjcf_input.AllowOutside path), invalid MJCF, a joint anywhere (names the body and joint), or a geom of another
         type (names the geom and lists the allowed types).
     """
+    mjcf_input.check_file(path, "obstacle")
     path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise SceneError(f"{path}: cannot read obstacle MJCF file (no such file)")
     try:
         model = mujoco.MjModel.from_xml_path(path)
     except ValueError as e:
@@ -454,6 +460,10 @@ def load_obstacles_xml(path: str | os.PathLike) -> list[Obstacle]:
         root = int(model.body_weldid[model.geom_bodyid[g]])
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, data.geom_xmat[g])
+        for what, value in (("position", data.geom_xpos[g]), ("size", model.geom_size[g]), ("orientation", quat)):
+            if not np.all(np.isfinite(value)):
+                raise SceneError(f"{path}: <geom name='{gname}'> (geom index {g}): {what} {np.round(value, 6).tolist()} "
+                                 "is not finite (NaN or inf in its own or a parent body's pos / size / quat / euler)")
         n_size = {"sphere": 1, "capsule": 2}.get(tname, 3)
         obstacles.append(Obstacle(
             type=tname, pos=tuple(data.geom_xpos[g].tolist()), size=tuple(model.geom_size[g, :n_size].tolist()),

@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 
 from panodp_mjx.config import DynamicsConfig
+from panodp_mjx.errors import SceneError
 
 AXES = ("x", "y", "z")
 GROUP_OBSTACLE = 0
@@ -217,11 +218,37 @@ def _make_info(model: mujoco.MjModel, n: int, start_w, goal_w, radius: float, ma
     )
 
 
+def _check_drones(model: mujoco.MjModel, n: int) -> None:
+    """Every drone_<i> body (i < n) has what build_world gives it: proxy sphere, three slide joints, three actuators."""
+    def has(kind, name):
+        return mujoco.mj_name2id(model, kind, name) >= 0
+
+    need = "docs/SCENES.md: drone bodies drone_0 ... drone_{N-1} as written by `panodp scene`"
+    for i in range(n):
+        nm = drone_name(i)
+        missing = ([f"geom {nm}_proxy"] if not has(mujoco.mjtObj.mjOBJ_GEOM, f"{nm}_proxy") else []) + \
+                  [f"joint {nm}_{a}" for a in AXES if not has(mujoco.mjtObj.mjOBJ_JOINT, f"{nm}_{a}")] + \
+                  [f"actuator {nm}_a{a}" for a in AXES if not has(mujoco.mjtObj.mjOBJ_ACTUATOR, f"{nm}_a{a}")]
+        if missing:
+            raise SceneError(f"body '{nm}' is named like a drone but lacks {', '.join(missing)} ({need}; "
+                             "rename an obstacle body that is not a drone)")
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, "goals")
+    if gid >= 0 and model.numeric_size[gid] != 3 * n:
+        raise SceneError(f"numeric 'goals' has {model.numeric_size[gid]} values, need 3 x {n} drones = {3 * n} "
+                         f"(a drone_<i> body added or removed by hand? {need})")
+
+
 def info_from_model(model: mujoco.MjModel) -> WorldInfo:
-    """Recovers WorldInfo from a model built by build_world (e.g. loaded back from exported XML)."""
+    """Recovers WorldInfo from a model built by build_world (e.g. loaded back from exported XML).
+
+    Raises:
+      SceneError: a drone_<i> body without its proxy geom, slide joints or actuators, or a `goals` numeric of
+        another size than 3 N (the caller adds the file name).
+    """
     n = 0
     while mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, drone_name(n)) >= 0:
         n += 1
+    _check_drones(model, n)
     start = np.array([model.body_pos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, drone_name(i))]
                       for i in range(n)]).reshape(n, 3)
     gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, "goals")

@@ -14,7 +14,7 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from panodp_mjx import checkpoint, policy, training
+from panodp_mjx import checkpoint, jsonio, policy, training
 from panodp_mjx.config import from_dict, load_yaml, to_dict
 from panodp_mjx.errors import ConfigError, FileFormatError, RunDirError
 
@@ -87,7 +87,7 @@ def truncate_log(run_dir: str, step: int) -> list[dict]:
 
 
 def _json_line(row: dict) -> str:
-    return json.dumps(row, allow_nan=False) + "\n"
+    return jsonio.dumps(row) + "\n"
 
 
 def prepare_run_dir(run_dir: str, resume: bool, overwrite: bool) -> str | None:
@@ -287,8 +287,7 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
     wall = time.perf_counter() - t0
     summary = {"run_dir": run_dir, "iterations": it, "wall_s": wall, "compile_s": compile_s,
                "skipped": int(ts.skipped), "last": row}
-    with open(os.path.join(run_dir, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2, allow_nan=False)
+    jsonio.write_json(summary, os.path.join(run_dir, "summary.json"))
     print(f"[train] stopped at iteration {it} after {wall:.0f} s; checkpoint and policy in {run_dir}", flush=True)
     return summary
 
