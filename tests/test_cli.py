@@ -57,3 +57,19 @@ def test_train_resume_reads_the_run_config_without_config_and_a_new_run_needs_on
     trainer._write_yaml(trainer.load_config("panodp_cpu", {"seed": 3}), str(tmp_path / trainer.CONFIG_FILE))
     with pytest.raises(ConfigError, match="started with seed 3"):
         trainer.main(parse(["train", "--resume", str(tmp_path), "--seed", "4"]))
+
+
+def test_start_up_prints_no_warp_probe_noise():
+    """MJX prints 'Failed to import warp' when the optional warp package is absent; importing through the
+    package (as every command does) silences it and keeps MJX usable."""
+    import importlib.util
+    import os
+    import subprocess
+    import sys
+    if importlib.util.find_spec("warp") is not None:
+        pytest.skip("warp is installed: MJX prints nothing to silence")
+    code = "import panodp_mjx; from mujoco import mjx; import mujoco.mjx.warp as w; print('warp', w.WARP_INSTALLED)"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "warp False" and "Failed to import" not in res.stderr + res.stdout
