@@ -10,11 +10,22 @@ DEMO_ARGS ?= $(shell test -f assets/policies/panodp/meta.json && echo "--control
 
 .PHONY: demo test install clean-venv
 
-$(STAMP): pyproject.toml
+# Exact versions from requirements.lock (pip constraints): every install gets the versions results were made with.
+LOCK := requirements.lock
+
+.PHONY: lock
+
+$(STAMP): pyproject.toml $(LOCK)
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[test]'
+	$(BIN)/pip install -q -c $(LOCK) -e '.[test]'
 	touch $(STAMP)
+
+# Re-resolve the newest versions pyproject.toml allows into a scratch venv and write them to requirements.lock.
+lock:
+	rm -rf .venv-lock && $(PY) -m venv .venv-lock && .venv-lock/bin/pip install -q -e '.[test]'
+	{ sed -n '1,3p' $(LOCK); .venv-lock/bin/pip freeze | grep -v '^-e \|^panodp'; } > $(LOCK).new
+	mv $(LOCK).new $(LOCK) && rm -rf .venv-lock
 
 install: $(STAMP)
 

@@ -1,6 +1,7 @@
 # Downloads (here, with pip) the wheels a bare GPU machine (Python 3.12 + JAX CUDA, no MuJoCo / Flax) needs, into
 # the ignored .whl/ folder that device-tool calls carry; bench/gpu_setup.sh installs them there. Versions match the
-# CPU venv (mujoco 4.0.1 needs mujoco-core 4.0.1; mujoco-studio is left out: not needed headless). ~46 MB.
+# CPU venv's requirements.lock (mujoco 4.1.0 needs mujoco-core 4.1.0; mujoco-studio is left out: not needed
+# headless; jax is the GPU image's own). ~46 MB.
 # orbax-checkpoint + tensorstore (22 MB) are needed by training (checkpoints); left out because nothing we run
 # imports them and the carry limit is 64 MiB with the tree: uvloop (optional in orbax), pyopengl (rendering runs on
 # the local machine, eval/render.py --trajectory).
@@ -8,7 +9,7 @@ set -e
 P=""; for n in 17 24 27 28 31 34 35; do P="$P --platform manylinux_2_${n}_x86_64"; done
 python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp $P \
   --platform manylinux2014_x86_64 --platform manylinux1_x86_64 -d .whl \
-  mujoco==4.0.1 mujoco-core==4.0.1 mujoco-mjx==3.17.0 flax==0.12.8 optax==0.2.9 \
+  mujoco==4.1.0 mujoco-core==4.1.0 mujoco-mjx==4.1.0 flax==0.12.8 optax==0.2.9 \
   msgpack treescope rich markdown-it-py mdurl pygments etils absl-py nest-asyncio protobuf humanize \
   simplejson aiofiles trimesh glfw pyyaml tqdm typing-extensions importlib-resources zipp fsspec chex \
   toolz prometheus-client psutil orbax-checkpoint==0.12.13 tensorstore==0.1.87

@@ -18,7 +18,7 @@ from tqdm.auto import tqdm
 from panodp_mjx import dynamics, env as env_lib, jsonio, metrics
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.controllers import Controller, make
-from panodp_mjx.provenance import device_kind, today
+from panodp_mjx.provenance import device_kind, today, versions
 from panodp_mjx.world import World
 
 METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "speed")
@@ -339,7 +339,8 @@ def evaluate(
     return {"maps": per_map, "mean": mean, "std": std,
             "config": {"controller": controller_name, "layout": layout, "agents": n_agents, "density": density,
                        "speed": speed, "maps": maps, "seed": seed, "device": device_kind(),
-                       "controller_options": dict(controller_kwargs or {}), "date": today()}}
+                       "controller_options": dict(controller_kwargs or {}), "date": today(),
+                       "versions": versions()}}
 
 
 def format_table(result: dict) -> str:

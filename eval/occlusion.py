@@ -358,7 +358,7 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
     from tqdm.auto import tqdm
     from eval.episode import controller_sensor
     from eval.stress import _read_json, _write_json, policy_digest
-    from panodp_mjx.provenance import device_kind, now, today
+    from panodp_mjx.provenance import device_kind, now, today, versions
     from panodp_mjx.controllers import make
     os.makedirs(os.path.join(out_dir, "runs"), exist_ok=True)
     sig = _signature(cfg, veer)
@@ -392,7 +392,7 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
             bar.set_postfix_str(f"{m} {mode} {cond}")
             r = run_condition(ctrls[m], mode, cams, cfg, veer, progress=lambda: bar.update(1))
             old = {"method": m, "mode": mode, "condition": cond, "failed_cams": list(cams), "signature": sig_m, **r,
-                   "device": device_kind(), "date": today(), "written": now()}
+                   "device": device_kind(), "date": today(), "written": now(), "versions": versions()}
             _write_json(old, path)
             msg = f"{m} {mode:6s} {cond:6s}: SR {100 * r['sr_mean']:.1f} ± {100 * r['sr_std']:.1f} %"
             if "veer" in r:
@@ -401,7 +401,8 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
             bar.write(msg + f" ({r['wall_s']:.0f} s)")
         results.setdefault(m, {}).setdefault(mode, {})[cond] = old
     bar.close()
-    summary = {"config": sig, "skipped": skipped, "results": results, "device": device_kind(), "date": today()}
+    summary = {"config": sig, "skipped": skipped, "results": results, "device": device_kind(), "date": today(),
+               "versions": versions()}
     _write_json(summary, os.path.join(out_dir, "occlusion.json"))
     md = render_markdown(summary)
     with open(os.path.join(out_dir, "occlusion.md"), "w") as f:

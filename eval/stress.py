@@ -47,7 +47,7 @@ import numpy as np
 from eval import tables
 from panodp_mjx import jsonio
 from panodp_mjx.config import DynamicsConfig, EvalConfig
-from panodp_mjx.provenance import device_kind, now, today
+from panodp_mjx.provenance import device_kind, now, today, versions
 
 PAPER_METHODS = ("panodp", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "dpd")
 REFERENCE_METHODS = ("orca", "goal")
@@ -228,7 +228,7 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
         "wall_s": wall,  # this invocation (0-ish when every map came from partial/)
         "episode_wall_s": float(np.mean([r["wall_s"] for r in rows])),  # per episode, incl. JIT compile
         "episode_sim_s": float(np.mean([r["episode_s"] for r in rows])),
-        "device": device_kind(), "date": today(), "written": now(),
+        "device": device_kind(), "date": today(), "written": now(), "versions": versions(),
     }
     _write_json(result, path)
     for m in range(maps):
@@ -362,7 +362,8 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
     bar.close()
     summary = {"methods": list(methods), "available": available, "skipped": skipped, "failed": failed,
                "ran": ran, "already_done": loaded, "configs": [c.key for c in cfgs], "maps": maps, "seed": seed,
-               "episode_s": ev.episode_s, "device": device_kind(), "date": today(), "shard": list(shard)}
+               "episode_s": ev.episode_s, "device": device_kind(), "date": today(), "shard": list(shard),
+               "versions": versions()}
     md, tex = write_tables(out_dir, panels, table_methods(out_dir, methods, cfgs), summary, title=title,
                            controller_kwargs=controller_kwargs)
     summary["tables"] = [md, tex]

@@ -1,4 +1,4 @@
-"""Provenance stamps recorded in every result file: the run's date, wall-clock time and device."""
+"""Provenance stamps recorded in every result file: the run's date, wall-clock time, device and package versions."""
 from __future__ import annotations
 
 import datetime
@@ -19,3 +19,21 @@ def device_kind() -> str:
     import jax
     d = jax.devices()[0]
     return f"{d.platform}:{d.device_kind}"
+
+
+# Packages whose versions a result depends on (physics, autodiff, policy); recorded in every result file.
+VERSIONED = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "flax", "optax", "numpy")
+
+
+def versions() -> dict:
+    """{package: installed version (None if absent)} for VERSIONED, plus 'python'."""
+    import platform
+    from importlib import metadata
+    out = {}
+    for name in VERSIONED:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    out["python"] = platform.python_version()
+    return out

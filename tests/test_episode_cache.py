@@ -65,6 +65,8 @@ def test_batched_maps_equal_sequential_maps_including_early_stop():
         for k in ("sr", "cr", "mfct", "arrival", "speed"):
             np.testing.assert_allclose(ra[k], rb[k], rtol=1e-5, atol=1e-6)
     assert {r["steps"] for r in a["maps"]} != {int(episode.episode_steps(_world(0, n=4), DYN, EvalConfig()))}
+    from panodp_mjx.provenance import versions
+    assert a["config"]["versions"] == versions()  # results record jax / mujoco / mujoco-mjx / flax versions
 
 
 def test_run_episodes_refuses_worlds_of_different_structure():

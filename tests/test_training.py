@@ -75,6 +75,8 @@ def test_tiny_run_lowers_loss(tiny_run):
     loss = np.array([r["loss"] for r in rows])
     assert np.all(np.isfinite(loss)) and all(np.isfinite(r["grad_norm"]) for r in rows)
     assert summary["skipped"] == 0
+    from panodp_mjx.provenance import versions
+    assert summary["versions"] == versions() == checkpoint.read_meta(os.path.join(run_dir, "policy"))["versions"]
     assert after < 0.85 * before, (before, after)
     for key in trainer.TABLE_KEYS:
         assert key in rows[-1]

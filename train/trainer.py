@@ -14,7 +14,7 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from panodp_mjx import checkpoint, jsonio, policy, training
+from panodp_mjx import checkpoint, jsonio, policy, provenance, training
 from panodp_mjx.config import from_dict, load_yaml, to_dict
 from panodp_mjx.errors import ConfigError, FileFormatError, RunDirError
 
@@ -161,7 +161,7 @@ def _log_row(log: dict, it: int, wall: float, iter_s: float, skipped: int) -> di
 
 def export(run_dir: str, tr: training.Trainer, ts, extra: dict) -> str:
     meta = {"variant": tr.tc.variant, "policy": to_dict(tr.pcfg), "train_config": to_dict(tr.tc),
-            "iteration": int(ts.step), **extra}
+            "iteration": int(ts.step), "versions": provenance.versions(), **extra}
     meta["total_iterations"] = int(ts.step) + int(extra.get("init_iterations") or 0)
     return checkpoint.export_policy(os.path.join(run_dir, "policy"), ts.params, meta)
 
@@ -286,7 +286,7 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
             save(it)
     wall = time.perf_counter() - t0
     summary = {"run_dir": run_dir, "iterations": it, "wall_s": wall, "compile_s": compile_s,
-               "skipped": int(ts.skipped), "last": row}
+               "skipped": int(ts.skipped), "last": row, "versions": provenance.versions()}
     jsonio.write_json(summary, os.path.join(run_dir, "summary.json"))
     print(f"[train] stopped at iteration {it} after {wall:.0f} s; checkpoint and policy in {run_dir}", flush=True)
     return summary
