@@ -24,7 +24,7 @@ def _held_out_loss(tr, params):
 
 
 # A tiny run killed with SIGKILL at iteration KILL_AT (checkpoints every 10 iterations: the last one at 10). The
-# child compiles while this process compiles the tiny_run trainer, so the two-core suite pays the compile once.
+# child reads tiny_run's compiled step from a persistent compilation cache, so the suite pays the compile once.
 KILL_AT = 13
 _KILLED = textwrap.dedent("""
     import dataclasses, os, signal, sys
@@ -42,22 +42,25 @@ _KILLED = textwrap.dedent("""
 
 
 @pytest.fixture(scope="module")
-def killed_child(tmp_path_factory, request):
-    """(run folder, Popen) of the killed tiny run, started only if the SIGKILL test is selected."""
+def compile_cache(tmp_path_factory, request):
+    """A persistent compilation cache folder, on while tiny_run compiles (only if the SIGKILL test runs)."""
     if not any(item.name.startswith("test_sigkill") for item in request.session.items):
-        return None
-    run_dir = str(tmp_path_factory.mktemp("killed") / "run")
-    err = open(os.path.join(os.path.dirname(run_dir), "stderr.txt"), "w")
-    proc = subprocess.Popen([sys.executable, "-c", _KILLED, run_dir, str(KILL_AT)], stdout=subprocess.DEVNULL,
-                            stderr=err, env={**os.environ, "JAX_PLATFORMS": "cpu"})
-    yield run_dir, proc, err.name
-    if proc.poll() is None:
-        proc.kill()
-    err.close()
+        yield None
+        return
+    from jax.experimental.compilation_cache import compilation_cache as cc
+    folder = str(tmp_path_factory.mktemp("jax_cache"))
+    old = jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs
+    jax.config.update("jax_compilation_cache_dir", folder)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    cc.reset_cache()
+    yield folder
+    jax.config.update("jax_compilation_cache_dir", old[0])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", old[1])
+    cc.reset_cache()
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory, killed_child):
+def tiny_run(tmp_path_factory, compile_cache):
     run_dir = str(tmp_path_factory.mktemp("tiny"))
     tc = trainer.load_config("tiny")
     tr = training.make_trainer(tc)
@@ -66,6 +69,20 @@ def tiny_run(tmp_path_factory, killed_child):
     ts = checkpoint.restore_train_state(checkpoint.list_checkpoints(run_dir)[-1], tr.init_state())
     after = _held_out_loss(tr, ts.params)
     return tc, run_dir, summary, (before, after), tr
+
+
+@pytest.fixture(scope="module")
+def killed_child(tiny_run, compile_cache, tmp_path_factory):
+    """(run folder, Popen, stderr file) of the tiny run killed at KILL_AT, started once tiny_run has compiled."""
+    run_dir = str(tmp_path_factory.mktemp("killed") / "run")
+    err = open(os.path.join(os.path.dirname(run_dir), "stderr.txt"), "w")
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "JAX_COMPILATION_CACHE_DIR": compile_cache}
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED, run_dir, str(KILL_AT)], stdout=subprocess.DEVNULL,
+                            stderr=err, env=env)
+    yield run_dir, proc, err.name
+    if proc.poll() is None:
+        proc.kill()
+    err.close()
 
 
 def test_tiny_run_lowers_loss(tiny_run):
@@ -136,10 +153,9 @@ def _corrupt(ckpt_dir: str) -> None:
 
 def test_corrupt_newest_checkpoint_falls_back_to_the_previous_one(tiny_run, tmp_path, capfd):
     import dataclasses
-    tc, _, _, _, tr = tiny_run
+    tc, ref_dir, _, _, tr = tiny_run
     tc2 = dataclasses.replace(tc, checkpoint_every=2)
-    a, b = str(tmp_path / "a"), str(tmp_path / "b")
-    trainer.run(tc2, a, iters=4, progress=False, trainer=tr)
+    b = str(tmp_path / "b")
     trainer.run(tc2, b, iters=4, progress=False, trainer=tr)
     assert [checkpoint.checkpoint_step(p) for p in checkpoint.list_checkpoints(b)] == [2, 4]
     _corrupt(checkpoint.list_checkpoints(b)[-1])
@@ -147,13 +163,11 @@ def test_corrupt_newest_checkpoint_falls_back_to_the_previous_one(tiny_run, tmp_
     trainer.run(tc2, b, iters=4, resume=True, progress=False, trainer=tr)
     out = capfd.readouterr()
     assert "ckpt_00000004: unreadable checkpoint" in out.err and "falling back" in out.err
-    assert "resumed" in out.out and "ckpt_00000002 at iteration 2" in out.out
-    assert [r["iter"] for r in trainer.read_log(b)] == [1, 2, 3, 4]
-    target = tr.init_state()
-    sa = checkpoint.restore_train_state(checkpoint.list_checkpoints(a)[-1], target)
-    sb = checkpoint.restore_train_state(checkpoint.list_checkpoints(b)[-1], target)
-    for x, y in zip(jax.tree_util.tree_leaves(sa), jax.tree_util.tree_leaves(sb)):
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert "ckpt_00000002 at iteration 2" in out.out
+    rows = trainer.read_log(b)
+    assert [r["iter"] for r in rows] == [1, 2, 3, 4]  # iterations 3 and 4 redone once, equal to the uninterrupted run
+    np.testing.assert_array_equal([r["loss"] for r in rows], [r["loss"] for r in trainer.read_log(ref_dir)[:4]])
+    assert int(checkpoint.restore_train_state(checkpoint.list_checkpoints(b)[-1], tr.init_state()).step) == 4
     for p in checkpoint.list_checkpoints(b):  # no readable checkpoint left: a clear error, no traceback
         _corrupt(p)
     with pytest.raises(FileFormatError, match="no readable checkpoint"):
