@@ -27,7 +27,7 @@ def allow_outside(path: str | os.PathLike | None, allowed: bool = True):
 
 def _parse(path: str, what: str) -> ET.Element:
     if not os.path.isfile(path):
-        raise SceneError(f"{path}: no such {what} file")
+        raise SceneError(f"{path}: cannot read {what} file (no such file)")
     try:
         with open(path, "rb") as f:
             raw = f.read()
@@ -39,7 +39,7 @@ def _parse(path: str, what: str) -> ET.Element:
     try:
         root = ET.fromstring(raw)
     except ET.ParseError as e:
-        raise SceneError(f"{path}: not XML ({e}); {expected}") from None
+        raise SceneError(f"{path}: invalid MJCF: not XML ({e}); {expected}") from None
     if root.tag != "mujoco":
         kind = {"robot": " (a URDF robot)", "html": " (an HTML page)", "sdf": " (an SDF world)"}.get(root.tag.lower(), "")
         raise SceneError(f"{path}: root element <{root.tag}>{kind}; {expected}")

@@ -76,12 +76,13 @@ def test_log_is_cut_back_to_the_restored_step_and_a_torn_last_line_dropped(tmp_p
         trainer.read_log(str(tmp_path))
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--iters", "-3"], "--iters must be >= 0"),
-    (["--minutes", "-1"], "--minutes must be"),
-    (["--minutes", "nan"], "--minutes must be"),
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(iters=-3), "--iters must be >= 0, got -3"),
+    (dict(minutes=-1.0), "--minutes must be a finite number > 0, got -1"),
+    (dict(minutes=float("nan")), "--minutes must be a finite number > 0, got nan"),
 ])
-def test_negative_or_non_finite_budgets_are_refused(tmp_path, argv, message, capsys):
-    assert cli.main(["train", "--config", "tiny", "--out", str(tmp_path / "r"), *argv]) == 2
-    assert message in capsys.readouterr().err
+def test_negative_or_non_finite_budgets_are_refused_before_anything_is_written(tmp_path, kwargs, message):
+    # The CLI parser refuses these too (tests/test_inputs.py); trainer.run checks again for library callers.
+    with pytest.raises(ConfigError, match=message):
+        trainer.run(trainer.load_config("tiny"), str(tmp_path / "r"), progress=False, **kwargs)
     assert not (tmp_path / "r").exists()

@@ -119,28 +119,6 @@ def test_resume_continues_the_same_run(tiny_run, tmp_path):
     np.testing.assert_allclose(la, lb, rtol=1e-5)
 
 
-def test_sigkill_between_checkpoints_then_resume_loses_nothing(tiny_run, killed_child):
-    """kill -9 after iteration 13 (newest checkpoint: 10), --resume to 30: every iteration logged once, and the
-    weights and log equal the uninterrupted tiny_run's."""
-    tc, ref_dir, _, _, tr = tiny_run
-    run_dir, proc, err = killed_child
-    assert proc.wait(timeout=600) == -9, open(err).read()[-3000:]
-    assert [checkpoint.checkpoint_step(p) for p in checkpoint.list_checkpoints(run_dir)] == [10]
-    assert [r["iter"] for r in trainer.read_log(run_dir)] == list(range(1, KILL_AT + 1))
-    trainer.run(trainer.load_config(os.path.join(run_dir, trainer.CONFIG_FILE)), run_dir, resume=True,
-                progress=False, trainer=tr)
-    rows, ref = trainer.read_log(run_dir), trainer.read_log(ref_dir)
-    assert [r["iter"] for r in rows] == list(range(1, 31))
-    assert all(rows[i]["wall_s"] <= rows[i + 1]["wall_s"] for i in range(29))  # wall time continues
-    np.testing.assert_array_equal([r["loss"] for r in rows], [r["loss"] for r in ref])
-    target = tr.init_state()
-    got = checkpoint.restore_train_state(checkpoint.list_checkpoints(run_dir)[-1], target)
-    want = checkpoint.restore_train_state(checkpoint.list_checkpoints(ref_dir)[-1], target)
-    assert int(got.step) == int(want.step) == 30
-    for x, y in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want)):
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
-
-
 def _corrupt(ckpt_dir: str) -> None:
     """Truncates every data file of an Orbax checkpoint to half its size."""
     for root, _, files in os.walk(ckpt_dir):
@@ -330,3 +308,25 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
                             m["train_config"]["batch_drones"], m["train_config"]["horizon"])
         assert budget(metas["panodp"]) == budget(metas["dpd"]), pair
     assert budget(metas["panodp"])[0] == 524
+
+
+def test_sigkill_between_checkpoints_then_resume_loses_nothing(tiny_run, killed_child):
+    """kill -9 after iteration 13 (newest checkpoint: 10), --resume to 30: every iteration logged once, and the
+    weights and log equal the uninterrupted tiny_run's."""
+    tc, ref_dir, _, _, tr = tiny_run
+    run_dir, proc, err = killed_child
+    assert proc.wait(timeout=600) == -9, open(err).read()[-3000:]
+    assert [checkpoint.checkpoint_step(p) for p in checkpoint.list_checkpoints(run_dir)] == [10]
+    assert [r["iter"] for r in trainer.read_log(run_dir)] == list(range(1, KILL_AT + 1))
+    trainer.run(trainer.load_config(os.path.join(run_dir, trainer.CONFIG_FILE)), run_dir, resume=True,
+                progress=False, trainer=tr)
+    rows, ref = trainer.read_log(run_dir), trainer.read_log(ref_dir)
+    assert [r["iter"] for r in rows] == list(range(1, 31))
+    assert all(rows[i]["wall_s"] <= rows[i + 1]["wall_s"] for i in range(29))  # wall time continues
+    np.testing.assert_array_equal([r["loss"] for r in rows], [r["loss"] for r in ref])
+    target = tr.init_state()
+    got = checkpoint.restore_train_state(checkpoint.list_checkpoints(run_dir)[-1], target)
+    want = checkpoint.restore_train_state(checkpoint.list_checkpoints(ref_dir)[-1], target)
+    assert int(got.step) == int(want.step) == 30
+    for x, y in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))

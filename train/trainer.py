@@ -188,12 +188,8 @@ def warm_start_params(policy_dir: str, tr: training.Trainer, ts):
 
 
 def _num(v) -> float:
+    """A log value for display: NaN where the log holds null (a non-finite number)."""
     return float("nan") if v is None else v
-
-
-def _finite_row(row: dict) -> dict:
-    """A log row with non-finite numbers (a skipped step's loss) written as null: strict JSON."""
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
 
 
 def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minutes: float | None = None,
@@ -267,7 +263,7 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
                 print(f"[train] first iteration (compile + run) {compile_s:.1f} s", flush=True)
             bar.update(1)
             if it % tc.log_every == 0 or it == target or it == start_it + 1:
-                row = _finite_row(_log_row(log, it, wall_before + time.perf_counter() - t0, dt, int(ts.skipped)))
+                row = jsonio.strict(_log_row(log, it, wall_before + time.perf_counter() - t0, dt, int(ts.skipped)))
                 logf.write(_json_line(row))
                 logf.flush()
                 bar.set_postfix(loss=f"{row['loss']:.3f}" if row["loss"] is not None else "nan",
