@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import shutil
 import sys
 
 from panodp_mjx.config import MAX_AGENTS, MAX_DENSITY, STITCH_MODES
@@ -14,6 +15,7 @@ MAX_SEED = 2**31 - 1
 MAX_MAPS = 1000
 MAX_EPISODE_S = 3600.0  # s
 MAX_IMAGE_PX = 8192
+MIN_FREE_BYTES = 2**20  # an output folder's disk must have this much free space before the work starts
 
 
 def _number(name: str, kind: type = float, lo: float | None = None, hi: float | None = None,
@@ -122,6 +124,10 @@ def check_output(flag: str, path: str, exts: tuple[str, ...]) -> None:
         raise PanoDPError(f"{flag} {path}: {parent} is a file, not a folder")
     if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
         raise PanoDPError(f"{flag} {path}: no permission to write there")
+    free = shutil.disk_usage(parent).free
+    if free < MIN_FREE_BYTES:
+        raise PanoDPError(f"{flag} {path}: only {free} bytes free on the disk of {parent} (need >= "
+                          f"{MIN_FREE_BYTES // 2**20} MiB)")
 
 
 def check_outputs(a) -> None:
@@ -131,6 +137,8 @@ def check_outputs(a) -> None:
             check_output(flag, getattr(a, attr), exts)
     if a.cmd == "render" and not a.out and not a.save_trajectory:
         raise PanoDPError("--out is required unless --save-trajectory is given")
+    if a.cmd in ("bench", "train") and getattr(a, "out", None) and os.path.exists(a.out) and not os.path.isdir(a.out):
+        raise PanoDPError(f"--out {a.out}: is a file; give a folder")
 
 
 def cmd_scene(a) -> int:

@@ -146,3 +146,13 @@ def test_corrupt_trajectory_file_is_a_one_line_error(tmp_path, capsys):
     assert cli.main(["render", "--agents", "2", "--trajectory", str(bad), "--out", str(tmp_path / "f.png")]) == 2
     err = capsys.readouterr().err
     assert f"--trajectory {bad}: not a readable .npz file" in err and err.count("\n") == 1
+
+
+def test_a_full_disk_and_a_file_as_output_folder_are_refused_before_work(tmp_path, monkeypatch, capsys):
+    (tmp_path / "f").write_text("x")
+    assert cli.main(["bench", "stress", "--out", str(tmp_path / "f")]) == 2
+    assert "--out " + str(tmp_path / "f") + ": is a file; give a folder" in capsys.readouterr().err
+    real = shutil.disk_usage
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: real(p)._replace(free=1000))
+    assert cli.main(["eval", "--controller", "goal", "--json", str(tmp_path / "r.json")]) == 2
+    assert "only 1000 bytes free on the disk" in capsys.readouterr().err
