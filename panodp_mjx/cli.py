@@ -18,10 +18,9 @@ MAX_IMAGE_PX = 8192
 MIN_FREE_BYTES = 2**20  # an output folder's disk must have this much free space before the work starts
 
 
-def _number(name: str, kind: type = float, lo: float | None = None, hi: float | None = None,
-            lo_open: bool = False, what: str | None = None):
+def _number(name: str, kind: type = float, lo: float | None = None, hi: float | None = None, lo_open: bool = False):
     """An argparse type: a finite `kind` in [lo, hi] ((lo, hi] if lo_open), naming the option in every error."""
-    what = what or ("an integer" if kind is int else "a number")
+    what = "an integer" if kind is int else "a number"
 
     def parse(s):
         try:
@@ -36,11 +35,6 @@ def _number(name: str, kind: type = float, lo: float | None = None, hi: float | 
             raise argparse.ArgumentTypeError(f"{name} must be <= {hi:g}, got {v:g}")
         return v
     return parse
-
-
-def _bounded(name: str, kind: type, lo: float, what: str):
-    """An argparse type: a finite `kind` >= lo, naming the option in the error."""
-    return _number(name, kind, lo, what=what)
 
 
 def _positive_int(name, hi: int | None = None):
