@@ -7,6 +7,7 @@ outside paths are allowed: the CLI's `--allow-outside-includes`, or a path wrapp
 
 from __future__ import annotations
 
+import math
 import os
 import xml.etree.ElementTree as ET
 
@@ -14,6 +15,20 @@ from panodp_mjx.errors import SceneError
 
 # <compiler> attributes naming folders that file= attributes are resolved against.
 _DIR_ATTRS = ("assetdir", "meshdir", "texturedir")
+# Attributes that hold names, not numbers (a geom may be called "inf").
+_NAME_ATTRS = frozenset({"name", "class", "childclass", "material", "texture", "mesh", "hfield", "joint", "body",
+                         "site", "tendon", "actuator", "target", "objname", "prefix", "model", "key", "plugin",
+                         "instance", "skin", "geom", "camera", "light"})
+
+
+def _non_finite(value: str) -> bool:
+    """Whether a numeric attribute value (numbers separated by spaces) holds NaN or +-inf."""
+    tokens = value.split()
+    try:
+        numbers = [float(t) for t in tokens]
+    except ValueError:
+        return False
+    return any(not math.isfinite(x) for x in numbers)
 
 
 class AllowOutside(str):
@@ -60,8 +75,8 @@ def check_file(path: str | os.PathLike, what: str = "scene", allow_outside_paths
       what: what the file is, for messages ('scene', 'obstacle').
       allow_outside_paths: allow absolute and outside paths (default: whether `path` is AllowOutside).
     Raises:
-      SceneError: not a file, empty, not XML, another root than <mujoco> (URDF, HTML, ...), or a path attribute
-        outside the file's folder (naming the element, attribute and value).
+      SceneError: not a file, empty, not XML, another root than <mujoco> (URDF, HTML, ...), a NaN / inf number, or
+        a path attribute outside the file's folder (naming the element, attribute and value).
     """
     if allow_outside_paths is None:
         allow_outside_paths = isinstance(path, AllowOutside)
@@ -71,6 +86,10 @@ def check_file(path: str | os.PathLike, what: str = "scene", allow_outside_paths
     seen = _seen | {os.path.realpath(path)}
     for el in root_el.iter():
         for attr, value in el.attrib.items():
+            if attr not in _NAME_ATTRS and _non_finite(value):
+                label = f" name='{el.get('name')}'" if el.get("name") else ""
+                raise SceneError(f"{path}: <{el.tag}{label} {attr}=\"{value}\">: numbers must be finite (NaN / inf "
+                                 "refused)")
             if not (attr.startswith("file") or (el.tag == "compiler" and attr in _DIR_ATTRS)):
                 continue
             target = value if os.path.isabs(value) else os.path.join(folder, value)

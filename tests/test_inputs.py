@@ -73,7 +73,10 @@ def test_yaml_numbers_still_coerce():
 def test_obstacle_mjcf_with_a_non_finite_position_is_refused(tmp_path):
     f = tmp_path / "obs.xml"
     f.write_text('<mujoco><worldbody><geom name="rock" type="sphere" size="1" pos="nan 3 2"/></worldbody></mujoco>')
-    with pytest.raises(SceneError, match=r"obs.xml: <geom name='rock'> .*position .* is not finite"):
+    with pytest.raises(SceneError, match=r"obs.xml: <geom name='rock' pos=\"nan 3 2\">: numbers must be finite"):
+        scene.load_obstacles_xml(str(f))
+    f.write_text('<mujoco><worldbody><body name="inf" pos="0 0 1e999"><geom size="1"/></body></worldbody></mujoco>')
+    with pytest.raises(SceneError, match=r"<body name='inf' pos=\"0 0 1e999\">: numbers must be finite"):
         scene.load_obstacles_xml(str(f))
 
 
