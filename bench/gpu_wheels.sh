@@ -1,6 +1,7 @@
 # Downloads (here, with pip) the wheels a bare GPU machine (Python 3.12 + JAX CUDA, no MuJoCo / Flax) needs, into
 # the ignored .whl/ folder that device-tool calls carry; bench/gpu_setup.sh installs them there. Versions match the
-# CPU venv (mujoco 4.1.0 needs mujoco-core 4.1.0; mujoco-studio is left out: not needed headless). ~46 MB.
+# CPU venv's requirements.lock (mujoco 4.1.0 needs mujoco-core 4.1.0; mujoco-studio is left out: not needed
+# headless; jax is the GPU image's own). ~26 MB.
 # orbax-checkpoint + tensorstore (22 MB) are needed by training (checkpoints); left out because nothing we run
 # imports them and the carry limit is 64 MiB with the tree: uvloop (optional in orbax), pyopengl (rendering runs on
 # the local machine, eval/render.py --trajectory).

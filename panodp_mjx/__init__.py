@@ -2,7 +2,10 @@
 
 import importlib
 
+from panodp_mjx import _warp_probe
+
 __version__ = "0.1.0"
+_warp_probe.install()
 _LAZY_MODULES = ("envs",)  # `panodp_mjx.envs.make(...)` after a bare `import panodp_mjx`
 
 

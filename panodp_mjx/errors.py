@@ -15,3 +15,11 @@ class SceneError(PanoDPError, ValueError):
 
 class InputError(PanoDPError, ValueError):
     """An array passed to the public API has the wrong shape (the message names it and the expected shape)."""
+
+
+class FileFormatError(PanoDPError, ValueError):
+    """An input file (checkpoint, exported policy, log, trajectory) is missing, truncated or not what was expected."""
+
+
+class RunDirError(PanoDPError):
+    """A training run folder does not allow the requested action (new run into an old run, resume without one)."""
