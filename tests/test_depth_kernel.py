@@ -127,18 +127,22 @@ def test_kernel_matches_mj_ray_on_gpu(seed):
     assert (np.abs(got - ref) <= TOL_M).mean() >= 0.9999
 
 
-def test_depth_cli_backends_agree_and_backend_is_for_learned_controllers(tmp_path):
-    from panodp_mjx import cli
+def test_depth_export_backends_agree_and_cli_backend_option(tmp_path, monkeypatch):
+    from panodp_mjx import cli, depth_export
     from panodp_mjx.errors import PanoDPError
     scene_xml = str(tmp_path / "s.xml")
     assert cli.main(["scene", "--layout", "circle-swap", "--agents", "4", "--seed", "0", "--out", scene_xml]) == 0
-    out = {}
+    depth = {}
     for b in ("jax", "kernel"):
-        out[b] = str(tmp_path / f"d_{b}.npz")
-        assert cli.main(["depth", "--scene", scene_xml, "--agent", "1", "--out", out[b], "--backend", b]) == 0
-    dj, dk = np.load(out["jax"])["depth"], np.load(out["kernel"])["depth"]
-    assert (dj < D_MAX).mean() > 0.2
-    np.testing.assert_allclose(dk, dj, atol=TOL_M, rtol=0)
+        path = depth_export.export_depth(scene_xml, 1, str(tmp_path / f"d_{b}.npz"),
+                                         sensor=SensorConfig(width=16, height=16, backend=b))
+        depth[b] = np.load(path)["depth"]
+    assert (depth["jax"] < D_MAX).mean() > 0.2
+    np.testing.assert_allclose(depth["kernel"], depth["jax"], atol=TOL_M, rtol=0)
+    seen = {}
+    monkeypatch.setattr(depth_export, "export_depth", lambda scene, agent, out, sensor: seen.update(s=sensor) or out)
+    assert cli.main(["depth", "--scene", scene_xml, "--out", str(tmp_path / "x.npz"), "--backend", "kernel"]) == 0
+    assert seen["s"].backend == "kernel"
     args = cli.build_parser().parse_args(["eval", "--controller", "goal", "--backend", "kernel"])
     with pytest.raises(PanoDPError, match="--backend applies to panodp, dpd"):
         cli.controller_kwargs(args)

@@ -9,7 +9,7 @@ import pytest
 
 import panodp_mjx
 from panodp_mjx import checkpoint, panorama, policy
-from panodp_mjx.errors import ConfigError, InputError
+from panodp_mjx.errors import ConfigError, FileFormatError, InputError
 from panodp_mjx.policy_controller import shipped_policy_dir
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -88,7 +88,7 @@ def test_bad_directories_are_refused_clearly(tmp_path):
     assert panodp_mjx.load_policy(run / "policy").variant == "panodp"
     # Weights of another variant under this meta.json.
     shutil.copy(os.path.join(shipped_policy_dir("dpd"), checkpoint.POLICY_FILE), run / "policy")
-    with pytest.raises(ConfigError, match="does not match meta.json's policy config"):
+    with pytest.raises(FileFormatError, match="params.msgpack: weights of another policy shape"):
         panodp_mjx.load_policy(run / "policy")
     (tmp_path / "empty").mkdir()
     with pytest.raises(ConfigError, match="not a policy checkpoint"):
