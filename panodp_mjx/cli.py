@@ -192,6 +192,9 @@ def cmd_eval(a) -> int:
 
 
 def cmd_train(a) -> int:
+    if a.algo == "ppo":
+        from train import ppo
+        return ppo.main(a)
     from train import trainer
     return trainer.main(a)
 
@@ -260,7 +263,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(fn=cmd_eval)
 
-    s = sub.add_parser("train", help="train a policy by back-propagation through MJX")
+    s = sub.add_parser("train", help="train a policy by back-propagation through MJX (or Brax PPO: --algo ppo)")
+    s.add_argument("--algo", choices=["bptt", "ppo"], default="bptt",
+                   help="bptt: differentiable-physics training (default); ppo: Brax PPO on the env "
+                        "(needs panodp-mjx[rl]; configs train/configs/ppo*.yaml)")
     s.add_argument("--config", default=None, help="config name in train/configs or a YAML path "
                    "(required unless --resume, which reads the run directory's config.yaml)")
     s.add_argument("--out", default=None, help="run directory (checkpoints, log, curves)")

@@ -270,13 +270,19 @@ class PanoPolicy(nn.Module):
     def features(self, image: jax.Array) -> jax.Array:
         return self.encoder(image)
 
+    def embed(self, image: jax.Array, state: jax.Array) -> jax.Array:
+        """x = LeakyReLU(W_z E(P) + W_s s) (..., hidden): the input of the memory layer (also PPO's value encoder)."""
+        cfg = self.cfg
+        _check_trailing(state, (STATE_DIM,), "state")
+        f = self.encoder(image)
+        f = f.reshape(*f.shape[:-3], -1) if cfg.uses_cnn else f
+        return nn.leaky_relu(self.proj(f) + self.state_embed(state.astype(jnp.float32)), cfg.leaky_slope)
+
     def __call__(self, carry: jax.Array, image: jax.Array, state: jax.Array):
         cfg = self.cfg
         _check_trailing(state, (STATE_DIM,), "state")
         _check_trailing(carry, (cfg.hidden,), "carry")
-        f = self.encoder(image)
-        f = f.reshape(*f.shape[:-3], -1) if cfg.uses_cnn else f
-        x = nn.leaky_relu(self.proj(f) + self.state_embed(state.astype(jnp.float32)), cfg.leaky_slope)
+        x = self.embed(image, state)
         if cfg.recurrent:
             h = self.gru(carry.astype(jnp.float32), x)
             new_carry = h

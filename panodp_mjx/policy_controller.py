@@ -56,6 +56,9 @@ def load(checkpoint_dir: str, name: str | None = None, variant: str | None = Non
     """
     meta = checkpoint.read_meta(checkpoint_dir)
     mfile = os.path.join(checkpoint_dir, checkpoint.META_FILE)
+    if meta.get("algo") == "ppo":
+        raise ConfigError(f"{checkpoint_dir}: a Brax PPO policy ({mfile}: algo = 'ppo', tanh-squashed scaled "
+                          "actions), not a PanoDP controller; load it with train.ppo.load_policy")
     if variant is not None and meta.get("variant") != variant:
         other = meta.get("variant")
         hint = f"; run it with --controller {other}" if other in ("panodp", "dpd") else ""

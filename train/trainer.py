@@ -27,8 +27,21 @@ CONFIG_FILE = "config.yaml"
 TABLE_KEYS = ("loss", "succ", "ar", "col", "l_v", "l_obj", "jerk", "snap", "acc", "g_aff", "speed")
 
 
+def config_algo(path: str) -> str:
+    """A config file's training algorithm: its top-level `algo` key ("ppo" in train/ppo.py's configs), else "bptt"."""
+    import yaml
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f)
+    except (OSError, yaml.YAMLError):
+        return "bptt"  # load_yaml reports the problem
+    return str(data.get("algo", "bptt")) if isinstance(data, dict) else "bptt"
+
+
 def available_configs() -> list[str]:
-    return sorted(f[:-5] for f in os.listdir(CONFIG_DIR) if f.endswith(".yaml"))
+    """Names of the BPTT configs in train/configs (train/ppo.py lists the PPO ones)."""
+    return sorted(f[:-5] for f in os.listdir(CONFIG_DIR)
+                  if f.endswith(".yaml") and config_algo(os.path.join(CONFIG_DIR, f)) == "bptt")
 
 
 def load_config(name_or_path: str, overrides: dict | None = None) -> training.TrainConfig:
@@ -36,6 +49,8 @@ def load_config(name_or_path: str, overrides: dict | None = None) -> training.Tr
     path = name_or_path if os.path.isfile(name_or_path) else os.path.join(CONFIG_DIR, f"{name_or_path}.yaml")
     if not os.path.isfile(path):
         raise ConfigError(f"{name_or_path}: no such config file or name; names: {available_configs()}")
+    if config_algo(path) == "ppo":
+        raise ConfigError(f"{name_or_path}: a PPO config (algo: ppo); run it with `panodp train --algo ppo`")
     tc = load_yaml(training.TrainConfig, path)
     if overrides:
         tc = from_dict(training.TrainConfig, {**to_dict(tc), **overrides}, where=path)
