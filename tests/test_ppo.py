@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from panodp_mjx import policy, policy_controller
-from panodp_mjx.errors import ConfigError
+from panodp_mjx.errors import ConfigError, RunDirError
 from train import ppo, tb_log, trainer
 
 pytest.importorskip("brax", reason="brax not installed (pip install 'panodp-mjx[rl]')")
@@ -22,7 +22,12 @@ pytest.importorskip("brax", reason="brax not installed (pip install 'panodp-mjx[
 def tiny(tmp_path_factory):
     run_dir = str(tmp_path_factory.mktemp("ppo_tiny"))
     pc = ppo.load_config("ppo_tiny")
-    return pc, run_dir, ppo.run(pc, run_dir, progress=False)
+    old = jax.config.read("jax_disable_most_optimizations")
+    jax.config.update("jax_disable_most_optimizations", True)  # compilation dominates a run this small
+    try:
+        return pc, run_dir, ppo.run(pc, run_dir, progress=False)
+    finally:
+        jax.config.update("jax_disable_most_optimizations", old)
 
 
 def _fixed_obs(pc, n=2, seed=3):
@@ -35,17 +40,19 @@ def _fixed_obs(pc, n=2, seed=3):
 def test_tiny_ppo_run_logs_metrics_and_writes_a_trained_policy(tiny):
     pc, run_dir, res = tiny
     rows = [json.loads(line) for line in open(os.path.join(run_dir, ppo.LOG_FILE))]
-    assert len(rows) == pc.num_evals and rows[0]["env_steps"] == 0 and rows[-1]["env_steps"] >= pc.num_timesteps
+    assert not pc.run_evals and len(rows) == pc.num_evals - 1 and rows[-1]["env_steps"] >= pc.num_timesteps
     for row in rows:
+        assert row["episodes"] == "train"
         for key in ("return", "sr", "arrival", "l_v", "l_v_hat", "l_col", "l_obj", "l_acc", "l_jrk"):
             assert np.isfinite(row[key]), (key, row)
         assert 0.0 <= row["sr"] <= 1.0 and 0.0 <= row["arrival"] <= 1.0
         assert row["episode_length"] == pc.train_worlds.horizon
     assert rows[0]["return"] < 0 and all(np.isfinite(rows[-1][k]) for k in ("policy_loss", "v_loss"))
-    # The reward is minus the weighted loss: an untrained (hovering) policy's return is its l_v part.
+    # The reward is minus the weighted loss: the return is -T * sum_k w_k * (per-step mean of l_k).
     w = pc.train_worlds.loss.weights()
-    expected = -pc.train_worlds.horizon * sum(w[k] * rows[0][f"l_{k}"] for k in w)
-    assert rows[0]["return"] == pytest.approx(expected, rel=1e-3)
+    for row in rows:
+        expected = -pc.train_worlds.horizon * sum(w[k] * row[f"l_{k}"] for k in w)
+        assert row["return"] == pytest.approx(expected, rel=1e-3)
     # The policy: PanoPolicy weights + meta.json (algo = ppo); loadable, and refused as a PanoDP controller.
     pdir = os.path.join(run_dir, ppo.POLICY_DIR)
     meta = json.load(open(os.path.join(pdir, "meta.json")))
@@ -117,6 +124,13 @@ def test_configs_validated_and_bptt_ones_refused(tmp_path):
     bad.write_text("algo: ppo\nenv: hover\n")
     with pytest.raises(ConfigError, match="env"):
         ppo.load_config(str(bad))
+    # The BPTT run-folder rules: a new run refuses a folder holding another run, before any work.
+    held = tmp_path / "held"
+    held.mkdir()
+    (held / "log.jsonl").write_text("{}\n")
+    with pytest.raises(RunDirError, match="already holds a run"):
+        ppo.run(ppo.load_config("ppo_tiny"), str(held), progress=False)
+    assert sorted(os.listdir(held)) == ["log.jsonl"]
 
 
 def _cli(*args, env=None):

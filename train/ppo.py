@@ -12,8 +12,10 @@ drones and maps the mean through an MLP to one value per world. The reward is th
 loss of the step, summed over the world's drones' mean.
 
 Logs (one row per Brax evaluation, `num_evals` in all, into RUN/log.jsonl and TensorBoard event files): env_steps,
-wall_s, return (episode sum of rewards), the env's metrics per evaluation episode: sr and arrival at the episode's
-end, l_v, l_v_hat, l_col, l_obj, l_acc, l_jrk as per-step means, episode_length, and Brax's training losses.
+wall_s, episodes ("eval": Brax's evaluator, num_eval_envs fresh episodes; "train": run_evals = false, the mean of
+the last <= 100 training episodes Brax's logger kept, no row before training), return (episode sum of rewards),
+the env's metrics per episode: sr and arrival at the episode's end, l_v, l_v_hat, l_col, l_obj, l_acc, l_jrk as
+per-step means, episode_length, and Brax's training losses (policy_loss, v_loss, entropy_loss, sps, ...).
 Writes RUN/policy/ (params.msgpack = the actor's PanoPolicy weights, meta.json with algo = "ppo"),
 RUN/config.yaml, RUN/summary.json. `load_policy(RUN/policy)` gives the deterministic controller
 a = action_scale_mps2 * tanh(mean).
@@ -23,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
 import os
 import time
@@ -34,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import linen as nn
 
-from panodp_mjx import checkpoint, envs, policy
+from panodp_mjx import checkpoint, envs, jsonio, policy
 from panodp_mjx.config import _check, from_dict, load_yaml, to_dict
 from panodp_mjx.errors import ConfigError
 
@@ -62,14 +63,28 @@ def require_brax():
     return ppo_train
 
 
+def _device_put_replicated(x, devices):
+    """jax.device_put_replicated as Brax needs it: x stacked on a new leading axis, one slice per device, sharded
+    over a mesh axis named like Brax's pmap axis ("i"). (jax._src.api's version names the axis otherwise, so the
+    arrays' sharding differs from what Brax's pmapped functions return, and each of them compiles twice.)"""
+    devices = list(devices)
+    sharding = jax.sharding.NamedSharding(jax.sharding.Mesh(np.array(devices), ("i",)),
+                                          jax.sharding.PartitionSpec("i"))
+    def put(a):
+        a = jnp.asarray(a)
+        a = a.astype(a.dtype)  # not weak-typed, as Brax's pmapped outputs (else a second compile too)
+        return jax.device_put(jnp.stack([a] * len(devices)), sharding)
+
+    return jax.tree_util.tree_map(put, x)
+
+
 def _jax_compat() -> None:
     """Brax 0.14.2 (the newest on PyPI) calls jax.device_put_replicated, which JAX 0.10 turned into an
-    AttributeError (an accelerated deprecation; the implementation is still jax._src.api's): restore the name."""
+    AttributeError (an accelerated deprecation): provide it."""
     try:
         jax.device_put_replicated  # noqa: B018
     except AttributeError:
-        from jax._src.api import device_put_replicated
-        jax.device_put_replicated = device_put_replicated
+        jax.device_put_replicated = _device_put_replicated
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,7 +102,9 @@ class PPOConfig:
       action_scale_mps2: acceleration of a unit (tanh-squashed) action; None: the env's dyn.max_accel_mps2.
       episode_length: Brax's episode length in control steps; None: the env's (episode_steps / horizon).
       num_timesteps ... deterministic_eval: `brax.training.agents.ppo.train` arguments of the same names
-        (num_timesteps counts env steps, one env = one world of N drones).
+        (num_timesteps counts env steps, one env = one world of N drones). run_evals = false skips Brax's
+        evaluator (its compilation): the logged episode metrics are then those of the training episodes
+        (stochastic policy; Brax keeps the last 100).
     """
 
     algo: str = "ppo"
@@ -116,6 +133,7 @@ class PPOConfig:
     max_grad_norm: Optional[float] = 1.0
     normalize_advantage: bool = True
     num_evals: int = 10
+    run_evals: bool = True
     num_eval_envs: int = 64
     deterministic_eval: bool = True
     seed: int = 0
@@ -355,19 +373,28 @@ def make_env(pc: PPOConfig) -> envs.PanoDPEnv:
     return envs.make(pc.env, **{f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)})
 
 
-def _row(step: int, wall: float, metrics: dict) -> dict:
-    m = {k: float(np.asarray(v)) for k, v in metrics.items()}
-    row = {"env_steps": int(step), "wall_s": round(wall, 2)}
+def _episode_fields(m: dict) -> dict:
+    """The env's metrics of a Brax metrics dict: from its evaluator ("eval/episode_*") or, without evaluations,
+    from the training episodes' logger ("episode/*")."""
+    out = {}
     if "eval/episode_reward" in m:
-        row["return"] = m["eval/episode_reward"]
-    for k in _AT_END:
-        if f"eval/episode_{k}" in m:
-            row[k] = m[f"eval/episode_{k}"]
-    for k in _PER_STEP:
-        if f"eval/episode_{k}_per_step" in m:
-            row[k] = m[f"eval/episode_{k}_per_step"]
-    if "eval/avg_episode_length" in m:
-        row["episode_length"] = m["eval/avg_episode_length"]
+        out = {"episodes": "eval", "return": m["eval/episode_reward"]}
+        out.update({k: m[f"eval/episode_{k}"] for k in _AT_END if f"eval/episode_{k}" in m})
+        out.update({k: m[f"eval/episode_{k}_per_step"] for k in _PER_STEP if f"eval/episode_{k}_per_step" in m})
+        if "eval/avg_episode_length" in m:
+            out["episode_length"] = m["eval/avg_episode_length"]
+    elif "episode/sum_reward" in m:
+        out = {"episodes": "train", "return": m["episode/sum_reward"]}
+        out.update({k: m[f"episode/{k}"] for k in _AT_END if f"episode/{k}" in m})
+        out.update({k: m[f"episode/{k}_per_step"] for k in _PER_STEP if f"episode/{k}_per_step" in m})
+        if "episode/length" in m:
+            out["episode_length"] = m["episode/length"]
+    return out
+
+
+def _row(step: int, wall: float, metrics: dict, episodes: dict | None = None) -> dict:
+    m = {k: float(np.asarray(v)) for k, v in metrics.items()}
+    row = {"env_steps": int(step), "wall_s": round(wall, 2), **(episodes or {}), **_episode_fields(m)}
     for k, v in m.items():
         if k.startswith("training/"):
             row[k[len("training/"):]] = v
@@ -385,7 +412,7 @@ class _Deadline(Exception):
 
 
 def run(pc: PPOConfig, run_dir: str, tensorboard: bool = True, progress: bool = True,
-        minutes: float | None = None) -> dict:
+        minutes: float | None = None, overwrite: bool = False) -> dict:
     """Trains with Brax PPO; writes log.jsonl (+ TensorBoard), policy/, config.yaml, summary.json into run_dir.
 
     `minutes`: stop at the first evaluation after this much wall time (compilation included) and keep that
@@ -394,6 +421,8 @@ def run(pc: PPOConfig, run_dir: str, tensorboard: bool = True, progress: bool = 
     "brax_params": Brax's inference factory and parameters (of the last evaluation).
     """
     ppo_train = require_brax()
+    from train import trainer
+    trainer.prepare_run_dir(run_dir, resume=False, overwrite=overwrite)  # the BPTT run-folder rules
     writer = None
     if tensorboard:
         from train import tb_log
@@ -412,16 +441,21 @@ def run(pc: PPOConfig, run_dir: str, tensorboard: bool = True, progress: bool = 
           f"num_timesteps={pc.num_timesteps} episode_length={episode_length} devices={jax.devices()[0].device_kind}",
           flush=True)
 
+    train_episodes = {}
+
     def progress_fn(step, metrics):
-        row = _row(step, time.perf_counter() - t0, metrics)
+        if any(k.startswith("episode/") for k in metrics):  # training episodes (run_evals = false): kept for
+            train_episodes.update(_episode_fields({k: float(np.asarray(v)) for k, v in metrics.items()}))
+            return  # the next row, written after the epoch
+        row = _row(step, time.perf_counter() - t0, metrics, train_episodes if not pc.run_evals else None)
         rows.append(row)
-        logf.write(json.dumps(row) + "\n")
+        logf.write(jsonio.dumps(row) + "\n")
         logf.flush()
         if writer is not None:
             from train import tb_log
             for key, value in row.items():
                 name = tb_log.tag(key) if key != "env_steps" else None
-                if name is not None:
+                if name is not None and isinstance(value, (int, float)):
                     writer.add_scalar(name, float(value), int(step))
         if minutes is not None and step > 0 and time.perf_counter() - t0 > 60.0 * minutes:
             raise _Deadline()
@@ -443,6 +477,7 @@ def run(pc: PPOConfig, run_dir: str, tensorboard: bool = True, progress: bool = 
             entropy_cost=pc.entropy_cost, discounting=pc.discounting, gae_lambda=pc.gae_lambda,
             clipping_epsilon=pc.clipping_epsilon, reward_scaling=pc.reward_scaling, max_grad_norm=pc.max_grad_norm,
             normalize_advantage=pc.normalize_advantage, normalize_observations=False, num_evals=pc.num_evals,
+            run_evals=pc.run_evals, log_training_metrics=not pc.run_evals, training_metrics_steps=1,
             num_eval_envs=pc.num_eval_envs, deterministic_eval=pc.deterministic_eval, seed=pc.seed,
             network_factory=functools.partial(make_networks, pc), progress_fn=progress_fn,
             policy_params_fn=policy_params_fn)
@@ -461,7 +496,7 @@ def run(pc: PPOConfig, run_dir: str, tensorboard: bool = True, progress: bool = 
     summary = {"run_dir": run_dir, "algo": "ppo", "env_steps": last.get("env_steps"), "wall_s": wall,
                "evals": len(rows), "stopped_by_minutes": stopped, "last": last}
     with open(os.path.join(run_dir, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2)
+        f.write(jsonio.dumps(summary, indent=2))
     print(f"[ppo] done: {last.get('env_steps')} env steps in {wall:.0f} s; policy in "
           f"{os.path.join(run_dir, POLICY_DIR)}", flush=True)
     return {**summary, "init_params": snapshots.get("init"), "params": actor, "make_policy": make_policy,
@@ -483,7 +518,8 @@ def main(args) -> int:
     seed = getattr(args, "seed", None)
     pc = load_config(args.config, None if seed is None else {"seed": seed})
     run_dir = args.out or os.path.join("runs", f"{pc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
-    run(pc, run_dir, tensorboard=not getattr(args, "no_tensorboard", False), minutes=getattr(args, "minutes", None))
+    run(pc, run_dir, tensorboard=not getattr(args, "no_tensorboard", False), minutes=getattr(args, "minutes", None),
+        overwrite=bool(getattr(args, "overwrite", False)))
     return 0
 
 

@@ -1,5 +1,7 @@
 # CPU-sized Brax PPO smoke run (tests/test_ppo.py, docs/TRAINING.md "PPO (Brax)"): 2 worlds of N = 2 drones,
-# 4 x 8 x 8 cameras -> 12 x 32 panorama, a small PanoDP network, 320 env steps (8 PPO iterations of 40 env steps), evaluated before and after.
+# 4 x 8 x 8 cameras -> 12 x 32 panorama, a small PanoDP network, 320 env steps (8 PPO iterations of 40 env
+# steps, logged after 4 and 8). No Brax evaluator (its compilation would double the run's time on a CPU): the
+# logged episode metrics are the training episodes'.
 algo: ppo
 name: ppo_tiny
 env: train_worlds
@@ -29,6 +31,7 @@ batch_size: 2
 num_minibatches: 2
 num_updates_per_batch: 2
 learning_rate: 0.003
-num_evals: 2
+num_evals: 3
+run_evals: false
 num_eval_envs: 2
 seed: 0
