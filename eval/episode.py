@@ -21,7 +21,7 @@ from panodp_mjx.controllers import Controller, make
 from panodp_mjx.provenance import device_kind, today
 from panodp_mjx.world import World
 
-METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "speed")
+METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "arrival_safe", "speed")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -287,6 +287,7 @@ def evaluate(
     world_fn: Callable[[SceneConfig], World] | None = None,
     cache: RolloutCache | None = None,
     batch_maps: bool | None = None,
+    scene_overrides: dict | None = None,
 ) -> dict:
     """Evaluates a controller on `maps` independently generated maps (map m uses scene seed seed + m).
 
@@ -296,6 +297,8 @@ def evaluate(
     (default) = on for accelerators, off on the CPU: there the batch ran PanoDP's sensing about 2x slower per
     map-step than one map at a time (N = 64, 3 maps, 2026-12-15), while on a GPU the maps share kernel launches.
     Results are the same either way. Pass `cache` to share controllers and compiles with other calls too.
+
+    `scene_overrides`: extra SceneConfig fields of every map (a protocol's geometry, `eval.protocol`).
 
     Returns {"maps": [per-map metrics], "mean": {...}, "std": {...}, "config": {...}}.
     """
@@ -307,7 +310,7 @@ def evaluate(
     worlds, gusts = [], []
     for m in range(maps):
         cfg = SceneConfig(layout=layout, n_agents=n_agents, density=density, seed=seed + m,
-                          dynamic_fraction=dynamic_fraction)
+                          dynamic_fraction=dynamic_fraction, **(scene_overrides or {}))
         worlds.append(world_fn(cfg) if world_fn else scene_lib.make_scene(cfg, dyn, obstacles_xml=obstacles_xml))
         gust = None
         if layout == "bamboo":  # the bamboo forest comes with its stochastic wind field (never seen in training)
@@ -343,18 +346,22 @@ def evaluate(
 
 
 def format_table(result: dict) -> str:
-    """A fixed-width text table of per-map and mean metrics (SR and arrival in %)."""
-    head = f"{'map':>5} {'SR %':>7} {'CR /s':>7} {'MFCT s':>8} {'arrive %':>9} {'speed':>7} {'wall s':>7}"
+    """A fixed-width text table of per-map and mean metrics (SR, arrival and success-with-arrival in %)."""
+    head = (f"{'map':>5} {'SR %':>7} {'CR /s':>7} {'MFCT s':>8} {'arrive %':>9} {'SR+arr %':>9} {'speed':>7} "
+            f"{'wall s':>7}")
     lines = [head, "-" * len(head)]
+
+    def safe(r):
+        return 100 * r.get("arrival_safe", float("nan"))
     for i, r in enumerate(result["maps"]):
         lines.append(f"{i:>5} {100 * r['sr']:7.1f} {r['cr']:7.3f} {r['mfct']:8.1f} {100 * r['arrival']:9.1f} "
-                     f"{r['speed']:7.2f} {r['wall_s']:7.1f}")
+                     f"{safe(r):9.1f} {r['speed']:7.2f} {r['wall_s']:7.1f}")
     m, s = result["mean"], result["std"]
     lines.append("-" * len(head))
     lines.append(f"{'mean':>5} {100 * m['sr']:7.1f} {m['cr']:7.3f} {m['mfct']:8.1f} {100 * m['arrival']:9.1f} "
-                 f"{m['speed']:7.2f}")
+                 f"{safe(m):9.1f} {m['speed']:7.2f}")
     lines.append(f"{'std':>5} {100 * s['sr']:7.1f} {s['cr']:7.3f} {s['mfct']:8.1f} {100 * s['arrival']:9.1f} "
-                 f"{s['speed']:7.2f}")
+                 f"{safe(s):9.1f} {s['speed']:7.2f}")
     return "\n".join(lines)
 
 

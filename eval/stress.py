@@ -45,7 +45,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from eval import tables
-from panodp_mjx.config import DynamicsConfig, EvalConfig
+from eval.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES, Protocol, get_protocol
+from panodp_mjx.config import ConfigError, DynamicsConfig, EvalConfig
 from panodp_mjx.provenance import device_kind, now, today
 
 PAPER_METHODS = ("panodp", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "dpd")
@@ -54,7 +55,7 @@ ALL_METHODS = PAPER_METHODS + REFERENCE_METHODS
 QUICK_METHODS = ("goal", "dcbf", "apf")
 QUICK_EPISODE_S = 15.0
 DEFAULT_OUT = "eval/results"
-METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "speed")
+METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "arrival_safe", "speed")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,14 +138,35 @@ def policy_digest(method: str, controller_kwargs: dict | None = None) -> str | N
 
 
 def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: DynamicsConfig,
-               policy: str | None = None) -> dict:
-    """What must match for an existing run JSON to count as this run (`policy`: `policy_digest`, learned only)."""
+               policy: str | None = None, protocol: Protocol | None = None) -> dict:
+    """What must match for an existing run JSON to count as this run (`policy`: `policy_digest`, learned only).
+
+    `protocol` (default v1) enters by name and, for any protocol but v1, with all its parameters, so a run file
+    of one protocol never stands for another's cell. v1 files written before protocols existed carry no
+    "protocol" key and still match v1 (`signature_matches`)."""
+    protocol = protocol or get_protocol("v1")
     sig = {"agents": cfg.n_agents, "density": cfg.density, "speed": cfg.speed, "maps": maps, "seed": seed,
            "episode_s": ev.episode_s, "time_factor": ev.time_factor, "max_episode_s": ev.max_episode_s,
-           "margin_m": ev.margin_m, "max_speed_mps": list(dyn.max_speed_mps)}
+           "margin_m": ev.margin_m, "max_speed_mps": list(dyn.max_speed_mps), "protocol": protocol.name}
+    if protocol.name != "v1":
+        sig["protocol_params"] = protocol.as_dict()
     if policy is not None:
         sig["policy"] = policy
     return sig
+
+
+def signature_protocol(sig: dict | None) -> str:
+    """The protocol a run file's signature names ('v1' for files written before protocols existed)."""
+    return (sig or {}).get("protocol", "v1")
+
+
+def signature_matches(old: dict | None, new: dict) -> bool:
+    """True if a stored signature `old` stands for the run `new` (a pre-protocol v1 file matches v1)."""
+    if old is None:
+        return False
+    if "protocol" not in old:
+        old = {**old, "protocol": "v1"}
+    return old == new
 
 
 def _write_json(obj: dict, path: str) -> None:
@@ -180,21 +202,23 @@ def check_methods(methods: Sequence[str], controller_kwargs: dict | None = None)
 def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int = 0, ev: EvalConfig = EvalConfig(),
             dyn: DynamicsConfig = DynamicsConfig(), controller_kwargs: dict | None = None,
             progress: bool = False, log: Callable[[str], None] = print,
-            cache=None) -> tuple[dict, bool]:
+            cache=None, protocol: Protocol | None = None) -> tuple[dict, bool]:
     """Runs (or loads) one method x configuration; returns (result, ran). Writes runs/<name>.json.
 
     Map m uses scene and episode seed `seed + m`. Finished maps are kept in runs/partial/ until the run JSON is
     written, so a crash or kill loses at most the maps in progress. The missing maps run as one vmapped batch
     (episode.run_episodes) on accelerators, one by one on the CPU (episode.evaluate's batch_maps default). `cache` (an episode.RolloutCache) shares the controller and compiled rollouts with the
-    other runs of this process.
+    other runs of this process. `protocol` (default v1): its scene fields go to every map; `ev` should come from
+    `protocol.eval_config` (the signature records both).
     """
     from eval import episode
     cache = cache if cache is not None else episode.RolloutCache()
-    sig = _signature(cfg, maps, seed, ev, dyn, policy_digest(method, controller_kwargs))
+    protocol = protocol or get_protocol("v1")
+    sig = _signature(cfg, maps, seed, ev, dyn, policy_digest(method, controller_kwargs), protocol)
     path = os.path.join(out_dir, "runs", run_name(method, cfg) + ".json")
     old = _read_json(path)
     if old is not None:
-        if old.get("signature") == sig:
+        if signature_matches(old.get("signature"), sig):
             return old, False
         stale = path[:-5] + ".stale.json"
         os.replace(path, stale)
@@ -204,7 +228,7 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
     rows: dict[int, dict] = {}
     for m in range(maps):
         prev = _read_json(os.path.join(part_dir, f"{run_name(method, cfg)}__map{seed + m}.json"))
-        if prev is not None and prev.get("signature") == sig:
+        if prev is not None and signature_matches(prev.get("signature"), sig):
             rows[m] = prev["row"]
     missing = [m for m in range(maps) if m not in rows]
     # On an accelerator missing maps run together (one vmapped rollout) when they are contiguous, as they are unless
@@ -216,7 +240,7 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
     for group in groups:
         r = episode.evaluate(method, n_agents=cfg.n_agents, density=cfg.density, speed=cfg.speed, maps=len(group),
                              seed=seed + group[0], dyn=dyn, ev=ev, controller_kwargs=controller_kwargs,
-                             progress=progress, cache=cache)
+                             progress=progress, cache=cache, scene_overrides=protocol.scene_overrides())
         for m, row in zip(group, r["maps"]):
             rows[m] = row
             _write_json({"signature": sig, "row": row},
@@ -224,7 +248,8 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
     rows = [rows[m] for m in range(maps)]
     wall = time.perf_counter() - t0
     result = {
-        "method": method, "config": {**sig, "key": cfg.key, "layout": "circle-swap"}, "signature": sig,
+        "method": method, "protocol": protocol.name,
+        "config": {**sig, "key": cfg.key, "layout": "circle-swap"}, "signature": sig,
         "maps": rows,
         "mean": {k: float(np.mean([r[k] for r in rows])) for k in METRIC_KEYS},
         "std": {k: float(np.std([r[k] for r in rows])) for k in METRIC_KEYS},
@@ -243,17 +268,20 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
 
 
 def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig],
-                 controller_kwargs: dict | None = None) -> tuple[dict, list[str]]:
+                 controller_kwargs: dict | None = None, protocol: str = "v1") -> tuple[dict, list[str]]:
     """({method: {config key: run JSON}} of every run file present, [names of the learned-method run files left
     out because another policy made them]). A panodp / dpd file counts only if its signature's weight digest is
     that of the policy the method runs now (its --checkpoint, else the shipped one), so a table never shows an
-    old policy's numbers under the method's name."""
+    old policy's numbers under the method's name. Files of another protocol than `protocol` are left out too."""
     res, stale = {}, []
     for m in methods:
         digest = policy_digest(m, (controller_kwargs or {}).get(m)) if m in LEARNED_METHODS else None
         for c in cfgs:
             r = _read_json(os.path.join(out_dir, "runs", run_name(m, c) + ".json"))
             if r is None:
+                continue
+            if signature_protocol(r.get("signature")) != protocol:
+                stale.append(run_name(m, c) + f" (protocol {signature_protocol(r.get('signature'))})")
                 continue
             if m in LEARNED_METHODS and (r.get("signature") or {}).get("policy") != digest:
                 stale.append(run_name(m, c))
@@ -263,13 +291,14 @@ def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]
 
 
 def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | None = None,
-                 title: str = "Stress test (circle swap)", controller_kwargs: dict | None = None) -> tuple[str, str]:
+                 title: str = "Stress test (circle swap)", controller_kwargs: dict | None = None,
+                 protocol: str = "v1") -> tuple[str, str]:
     """Renders stress_table.md and stress_table.tex from the run files in out_dir; returns their paths.
 
     `controller_kwargs` ({method: {"checkpoint": DIR}}) names the policies the learned rows must come from
     (default: the shipped ones); run files of other policies are left out and counted in the Markdown head."""
     cfgs = unique_configs(panels)
-    res, stale = load_results(out_dir, methods, cfgs, controller_kwargs)
+    res, stale = load_results(out_dir, methods, cfgs, controller_kwargs, protocol)
     tpanels = [p for _, p, _ in panels]
     shown = [m for m in methods if m in res] + [m for m in methods if m not in res]
     md = tables.render_markdown(res, tpanels, methods=shown, reference=REFERENCE_METHODS)
@@ -277,7 +306,11 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
     devices = sorted({r.get("device", "?") for per in res.values() for r in per.values()})
     n_maps = sorted({len(r.get("maps", [])) for per in res.values() for r in per.values()})
     dates = sorted({r.get("date", "?") for per in res.values() for r in per.values()})
-    head = [f"# {title}", "",
+    proto = get_protocol(protocol)
+    head = [f"# {title} — protocol `{protocol}`", "",
+            f"Protocol `{protocol}` (docs/BENCHMARK.md): margin {proto.margin_m:g} m, clear discs "
+            f"{proto.clear_radius_m:g} m, ρ_obs unit {proto.density_area_m2:g} m², episode "
+            f"min({proto.time_factor:g}·2R/v_{proto.episode_speed}, {proto.max_episode_s:g} s).", "",
             f"Device(s): {', '.join(devices) or '–'}; date(s) {', '.join(dates) or '–'}; maps per configuration: "
             f"{', '.join(map(str, n_maps)) or '–'} (scene seeds 0, 1, ...; identical for every method). "
             "Cells: mean ± std over maps (population std). **Bold** = best, <ins>underline</ins> = second per "
@@ -286,18 +319,20 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
     if summary and summary.get("skipped"):
         head += ["Not run: " + "; ".join(f"`{m}` ({why})" for m, why in summary["skipped"].items()), ""]
     if stale:
-        head += [f"Left out: {len(stale)} run file(s) made with another policy than the current one "
+        head += [f"Left out: {len(stale)} run file(s) made with another policy or protocol than the current one "
                  f"({', '.join(stale)}); rerun the sweep to replace them.", ""]
     all_cols = [tables.Column(c.key, c.key, c.key) for c in cfgs]
-    timing = ["", "**SR / arrival (%), mean over maps, every configuration** (arrival: reached the goal within "
-              "the episode, collided or not)", "", tables.render_sr_arrival_markdown(res, all_cols, methods=shown),
+    timing = ["", "**SR / arrival / success-with-arrival (%), mean over maps, every configuration** (arrival: "
+              "reached the goal within the episode, collided or not; success-with-arrival: reached the goal and "
+              "never violated the margin)", "", tables.render_sr_arrival_markdown(res, all_cols, methods=shown),
               "", "**Wall seconds per episode (includes JIT compile; device as in the run files)**", "",
               tables.render_timing_markdown(res, all_cols, methods=shown)]
     md_path, tex_path = os.path.join(out_dir, "stress_table.md"), os.path.join(out_dir, "stress_table.tex")
     with open(md_path, "w") as f:
         f.write("\n".join(head) + "\n" + md + "\n".join(timing))
     with open(tex_path, "w") as f:
-        f.write(f"% panodp-mjx stress test, generated by eval/stress.py; device(s): {', '.join(devices)}\n" + tex)
+        f.write(f"% panodp-mjx stress test, protocol {protocol}, generated by eval/stress.py; device(s): "
+                f"{', '.join(devices)}\n" + tex)
     return md_path, tex_path
 
 
@@ -316,7 +351,8 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
               ev: EvalConfig = EvalConfig(), dyn: DynamicsConfig = DynamicsConfig(),
               controller_kwargs: dict | None = None, progress: bool = True, episode_progress: bool = False,
               shard: tuple[int, int] = (0, 1), title: str = "Stress test (circle swap)",
-              log: Callable[[str], None] = print, only: Sequence[str] | None = None) -> dict:
+              log: Callable[[str], None] = print, only: Sequence[str] | None = None,
+              protocol: Protocol | None = None) -> dict:
     """Runs every (available method) x (configuration) not yet on disk, then writes the tables.
 
     Args:
@@ -327,11 +363,13 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
       shard: (k, n): run only runs k, k + n, k + 2n, ... of the run list (parallel processes / GPUs on one DIR;
         the tables are written from whatever is on disk).
       only: configuration keys (`RunConfig.key`, e.g. "N64_rho1_vrand") to run; None = all (`parse_configs`).
+      protocol: the stress-test protocol (default v1; `ev` should be its `eval_config`).
     Returns:
       the summary dict (also written to stress_summary.json).
     """
     from tqdm.auto import tqdm
     from eval import episode
+    protocol = protocol or get_protocol("v1")
     os.makedirs(out_dir, exist_ok=True)
     available, skipped = check_methods(methods, controller_kwargs)
     for m, why in skipped.items():
@@ -350,7 +388,8 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
         kw = (controller_kwargs or {}).get(m)
         try:
             res, did = run_one(m, c, out_dir, maps=maps, seed=seed, ev=ev, dyn=dyn,
-                               controller_kwargs=kw, progress=episode_progress, log=log, cache=cache)
+                               controller_kwargs=kw, progress=episode_progress, log=log, cache=cache,
+                               protocol=protocol)
         except KeyboardInterrupt:
             raise
         except Exception as e:
@@ -363,11 +402,11 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
             bar.write(f"{run_name(m, c)}: SR {100 * mm['sr']:.1f}% CR {mm['cr']:.2f} MFCT {mm['mfct']:.1f}s "
                       f"({res['wall_s']:.0f} s wall)")
     bar.close()
-    summary = {"methods": list(methods), "available": available, "skipped": skipped, "failed": failed,
+    summary = {"protocol": protocol.name, "methods": list(methods), "available": available, "skipped": skipped, "failed": failed,
                "ran": ran, "already_done": loaded, "configs": [c.key for c in cfgs], "maps": maps, "seed": seed,
                "episode_s": ev.episode_s, "device": device_kind(), "date": today(), "shard": list(shard)}
     md, tex = write_tables(out_dir, panels, table_methods(out_dir, methods, cfgs), summary, title=title,
-                           controller_kwargs=controller_kwargs)
+                           controller_kwargs=controller_kwargs, protocol=protocol.name)
     summary["tables"] = [md, tex]
     _write_json(summary, os.path.join(out_dir, "stress_summary.json" if shard[1] == 1
                                       else f"stress_summary_shard{shard[0]}of{shard[1]}.json"))
@@ -409,10 +448,13 @@ def _parse_shard(s: str | None) -> tuple[int, int]:
 
 
 def out_dir_for(a, name: str) -> str:
-    """--out as given, except that the parser default eval/results gets a per-study subfolder."""
+    """--out as given, except that the parser default eval/results gets a per-study subfolder (with a
+    `_<protocol>` suffix for any protocol but v1, so the default folders of two protocols never mix)."""
     out = getattr(a, "out", None) or DEFAULT_OUT
     if os.path.normpath(out) == os.path.normpath(DEFAULT_OUT):
-        out = os.path.join(out, name + ("_quick" if getattr(a, "quick", False) else ""))
+        proto = getattr(a, "protocol", None) or DEFAULT_PROTOCOL
+        suffix = "" if proto == "v1" or name != "stress" else f"_{proto}"
+        out = os.path.join(out, name + suffix + ("_quick" if getattr(a, "quick", False) else ""))
     return out
 
 
@@ -423,26 +465,30 @@ def stress_main(a) -> int:
         methods = parse_methods(getattr(a, "methods", None), QUICK_METHODS if quick else ALL_METHODS)
         shard = _parse_shard(getattr(a, "shard", None))
         only = parse_configs(getattr(a, "configs", None), panels)
-    except ValueError as e:
+        protocol = get_protocol(getattr(a, "protocol", None))
+    except (ValueError, ConfigError) as e:
         print(f"panodp bench stress: error: {e}", file=sys.stderr)
         return 2
     maps = getattr(a, "maps", None) or (1 if quick else 3)
     episode_s = getattr(a, "episode_s", None) or (QUICK_EPISODE_S if quick else None)
-    ev = EvalConfig(episode_s=episode_s)
+    ev = protocol.eval_config(episode_s=episode_s)
     out = out_dir_for(a, "stress")
     kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in LEARNED_METHODS
               if getattr(a, f"{m}_checkpoint", None)}
     if getattr(a, "tables_only", False):
         md, tex = write_tables(out, panels, methods, _read_json(os.path.join(out, "stress_summary.json")),
                                title="Stress test (circle swap)" + (" — quick CPU smoke subset, not a result"
-                                                                     if quick else ""), controller_kwargs=kwargs)
+                                                                     if quick else ""), controller_kwargs=kwargs,
+                               protocol=protocol.name)
         print(f"wrote {md} and {tex} from the run files in {out}")
         return 0
-    print(f"stress test: {len(unique_configs(panels))} configurations x {len(methods)} methods, {maps} map(s), "
+    print(f"stress test (protocol {protocol.name}): {len(unique_configs(panels))} configurations x "
+          f"{len(methods)} methods, {maps} map(s), "
           f"episode {'auto' if episode_s is None else f'{episode_s:g} s'}, device {device_kind()}, out {out}")
     summary = run_sweep(panels, methods, out, maps=maps, seed=getattr(a, "seed", None) or 0, ev=ev,
                         controller_kwargs=kwargs, progress=not getattr(a, "quiet", False),
                         episode_progress=getattr(a, "episode_progress", False), shard=shard, only=only,
+                        protocol=protocol,
                         title="Stress test (circle swap)" + (" — quick CPU smoke subset, not a result" if quick else ""))
     return 1 if summary["failed"] else 0
 
@@ -479,7 +525,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tables-only", action="store_true", help="only (re)write the tables (stress) / the summary, "
                    "Markdown and plot (occlusion) from DIR's run files; nothing is computed")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_protocol_arg(p)
     return p
+
+
+def add_protocol_arg(p) -> None:
+    """--protocol v1|paper (stress; default DEFAULT_PROTOCOL). Unknown names are refused by name, listing both."""
+    p.add_argument("--protocol", default=None, choices=PROTOCOL_NAMES,
+                   help=f"stress-test protocol (docs/BENCHMARK.md): {', '.join(PROTOCOL_NAMES)} "
+                        f"(default {DEFAULT_PROTOCOL})")
 
 
 if __name__ == "__main__":

@@ -257,9 +257,14 @@ def render_timing_markdown(results: Mapping, columns: Sequence[Column], methods:
 
 def render_sr_arrival_markdown(results: Mapping, columns: Sequence[Column], methods: Sequence[str] | None = None,
                                labels: Mapping[str, str] | None = None) -> str:
-    """A Markdown table of "SR / arrival" (%, means over maps) per method and column."""
+    """A Markdown table of "SR / arrival / success-with-arrival" (%, means over maps) per method and column.
+
+    Success-with-arrival (`arrival_safe`: reached the goal and never violated the margin) prints as "–" for run
+    files written before it was recorded."""
     def sr_arr(r):
         m = r.get("mean", {})
-        sr, arr = m.get("sr"), m.get("arrival")
-        return f"{100 * sr:.1f} / {100 * arr:.1f}" if _finite(sr) and _finite(arr) else None
+        sr, arr, safe = m.get("sr"), m.get("arrival"), m.get("arrival_safe")
+        if not (_finite(sr) and _finite(arr)):
+            return None
+        return f"{100 * sr:.1f} / {100 * arr:.1f} / " + (f"{100 * safe:.1f}" if _finite(safe) else "–")
     return render_value_markdown(results, columns, sr_arr, methods, labels)

@@ -92,15 +92,25 @@ def controller_kwargs(a) -> dict:
     return kwargs
 
 
+def _add_protocol_arg(s) -> None:
+    from eval.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES
+    s.add_argument("--protocol", default=None, choices=PROTOCOL_NAMES,
+                   help=f"stress-test protocol, docs/BENCHMARK.md (default {DEFAULT_PROTOCOL})")
+
+
 def cmd_eval(a) -> int:
     from eval import episode
-    from panodp_mjx.config import EvalConfig
+    from eval.protocol import get_protocol
     kwargs = controller_kwargs(a)
-    ev = EvalConfig(episode_s=a.episode_s)
+    protocol = get_protocol(getattr(a, "protocol", None))
+    ev = protocol.eval_config(episode_s=a.episode_s)
     result = episode.evaluate(a.controller, n_agents=a.agents, density=a.density, speed=a.speed, maps=a.maps,
                               seed=a.seed, layout=a.layout, obstacles_xml=a.obstacles, controller_kwargs=kwargs,
-                              ev=ev, dynamic_fraction=a.dynamic, progress=not a.quiet)
-    print(f"controller={a.controller} layout={a.layout} N={a.agents} rho={a.density} "
+                              ev=ev, dynamic_fraction=a.dynamic, progress=not a.quiet,
+                              scene_overrides=protocol.scene_overrides() if a.layout == "circle-swap" else None)
+    result["protocol"] = protocol.as_dict()
+    result["config"]["protocol"] = protocol.name
+    print(f"protocol={protocol.name} controller={a.controller} layout={a.layout} N={a.agents} rho={a.density} "
           f"speed={'U[0.75,3.25]' if a.speed is None else a.speed} maps={a.maps} seed={a.seed} "
           f"device={result['config']['device']}")
     print(episode.format_table(result))
@@ -176,6 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_policy_args(s)
     s.add_argument("--json", default=None, help="write results JSON here")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_protocol_arg(s)
     s.set_defaults(fn=cmd_eval)
 
     s = sub.add_parser("train", help="train a policy by back-propagation through MJX")
@@ -198,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quick", action="store_true", help="CPU-sized subset")
     s.add_argument("--out", default="eval/results", help="results directory")
     s.add_argument("--methods", default=None, help="comma-separated controller names (default: all)")
+    _add_protocol_arg(s)
     s.set_defaults(fn=cmd_bench)
 
     s = sub.add_parser("render", help="offscreen MP4 of an episode")

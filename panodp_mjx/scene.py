@@ -397,11 +397,13 @@ def make_scene(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
 def episode_length_s(radius_m: float, ev: EvalConfig = EvalConfig(), dyn: DynamicsConfig = DynamicsConfig()) -> float:
     """Episode length (s): ev.episode_s if set, else min(time_factor * 2R / v_min, max_episode_s).
 
-    v_min is ev.speed_mps when the speed is fixed, else the lower end of dyn.max_speed_mps.
+    v_min is ev.speed_mps when the speed is fixed, else the lower end of dyn.max_speed_mps (ev.episode_speed
+    'min') or its midpoint ('mean').
     """
     if ev.episode_s is not None:
         return float(ev.episode_s)
-    v_min = ev.speed_mps if ev.speed_mps is not None else dyn.max_speed_mps[0]
+    lo, hi = dyn.max_speed_mps
+    v_min = ev.speed_mps if ev.speed_mps is not None else (lo if ev.episode_speed == "min" else 0.5 * (lo + hi))
     return float(min(ev.time_factor * 2.0 * radius_m / v_min, ev.max_episode_s))
 
 

@@ -74,12 +74,12 @@ def test_markdown_and_latex_mark_placement():
 
 
 def test_sr_arrival_and_timing_tables():
-    res = {"dcbf": {"c1": {"mean": {"sr": 0.912, "arrival": 0.5}, "episode_wall_s": 12.34}},
+    res = {"dcbf": {"c1": {"mean": {"sr": 0.912, "arrival": 0.5, "arrival_safe": 0.456}, "episode_wall_s": 12.34}},
            "goal": {"c2": {"mean": {"sr": 0.0, "arrival": float("nan")}, "episode_wall_s": 3.0}}}
     md = tables.render_sr_arrival_markdown(res, PANEL.columns, methods=["dcbf", "goal", "apf"])
     rows = md.strip().split("\n")
     assert rows[0] == "| Method | N=1 | N=2 |"
-    assert rows[2] == "| D-CBF | 91.2 / 50.0 | – |"
+    assert rows[2] == "| D-CBF | 91.2 / 50.0 / 45.6 | – |"
     assert rows[3] == "| Goal, no avoidance (ref.) | – | – |"  # a non-finite arrival is not printed as a number
     assert rows[4] == "| APF-CPP | – | – |"
     t = tables.render_timing_markdown(res, PANEL.columns, methods=["dcbf", "goal"]).strip().split("\n")
