@@ -25,9 +25,9 @@ def test_v1_is_the_previous_benchmark():
 
 def test_paper_protocol_parameters_and_episode_rule():
     p = proto_lib.get_protocol("paper")
-    assert p.margin_m == 0.2 and 0.1 <= p.margin_m <= 0.3  # inside the learned policies' training range
+    assert p.margin_m == 0.1 and 0.1 <= p.margin_m <= 0.3  # inside the learned policies' training range
     ev = p.eval_config()
-    assert ev.margin_m == 0.2 and ev.episode_speed == "mean" and ev.max_episode_s == 80.0
+    assert ev.margin_m == 0.1 and ev.episode_speed == "mean" and ev.max_episode_s == 80.0
     dyn = DynamicsConfig()
     r = {n: scene.ring_radius(n, SceneConfig(**p.scene_overrides())) for n in (64, 256, 512)}
     # random speed: v = mean of U[0.75, 3.25] = 2 m/s -> 2 * 2R / 2 = 2R, capped at 80 s
@@ -94,3 +94,14 @@ def test_tables_and_out_dirs_keep_protocols_apart(tmp_path):
     assert stress.out_dir_for(ns, "stress") == os.path.join(stress.DEFAULT_OUT, "stress_paper")
     ns.protocol = "v1"
     assert stress.out_dir_for(ns, "stress") == os.path.join(stress.DEFAULT_OUT, "stress")
+
+
+def test_eval_table_prints_success_with_arrival():
+    from eval import episode
+    row = {"sr": 0.9, "cr": 0.1, "mfct": 5.0, "arrival": 0.5, "arrival_safe": 0.45, "speed": 1.0, "wall_s": 2.0}
+    old = {k: v for k, v in row.items() if k != "arrival_safe"}  # a result from before the metric existed
+    text = episode.format_table({"maps": [row, old], "mean": row, "std": {k: 0.0 for k in row}})
+    lines = text.split("\n")
+    assert "SR+arr %" in lines[0]
+    assert lines[2].split()[5] == "45.0" and lines[3].split()[5] == "nan"
+    assert "arrival_safe" in episode.METRIC_KEYS and "arrival_safe" in stress.METRIC_KEYS

@@ -142,7 +142,9 @@ def test_quick_sweep_writes_and_resumes(tmp_path):
         with open(os.path.join(out, "runs", f"{m}__N8_rho0.5_vrand.json")) as f:
             runs[m] = json.load(f)
         r = runs[m]
-        assert set(r["mean"]) >= {"sr", "cr", "mfct"} and len(r["maps"]) == 1
+        assert set(r["mean"]) >= {"sr", "cr", "mfct", "arrival_safe"} and len(r["maps"]) == 1
+        assert 0.0 <= r["mean"]["arrival_safe"] <= min(r["mean"]["sr"], r["mean"]["arrival"]) + 1e-9
+        assert r["protocol"] == "v1" and r["signature"]["protocol"] == "v1"
         assert r["wall_s"] > 0 and r["episode_wall_s"] > 0 and r["device"]
     assert runs["goal"]["maps"][0]["seed"] == runs["apf"]["maps"][0]["seed"] == 0  # same map for both
     md = open(os.path.join(out, "stress_table.md")).read()

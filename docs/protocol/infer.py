@@ -57,3 +57,22 @@ if __name__ == "__main__":
             mf = np.array([a[j, 2] for (p, _), a in tab.items() if p == panel])
             print(f"  ({panel}) N={n:3d} rho={rho:g} v={v or 'rand':>4}: T_A median {np.median(ta):6.1f} "
                   f"[{ta.min():6.1f}, {ta.max():6.1f}]   T_B median {np.median(tb):5.2f}   max MFCT {mf.max():5.1f}")
+    # The fixed-speed planners' MFCT against the ring radius R(N) = 2.55 sqrt(N) (this repo's; the paper's is
+    # unstated): the speed at which a drone would reach the centre at MFCT, and the fraction of R flown by MFCT at
+    # this repo's internal 1.5 m/s.
+    print("\nfixed-speed planners, panel (a): R(N) / MFCT (m/s) and 1.5 m/s * MFCT / R")
+    for name in ("APF-CPP", "DWA"):
+        a = tab[("a", name)]
+        cells = []
+        for j, (n, _, _) in enumerate(COLS["a"]):
+            r = 2.55 * np.sqrt(n)
+            cells.append(f"N={n}: {r / a[j, 2]:4.1f} m/s, {1.5 * a[j, 2] / r:4.2f} R")
+        print(f"  {name:8} " + "; ".join(cells))
+    # Panel (c): DWA and APF-CPP fly the same whatever v (SR, MFCT unchanged), so the change of CR with v is the
+    # change of the nominal episode length T(v) = (1 - SR) N / CR (reading A).
+    print("\npanel (c), speed-invariant rows: T_A(v) and v * T_A(v) (m)")
+    for name in ("DWA", "APF-CPP", "RAMFT"):
+        a = tab[("c", name)]
+        print(f"  {name:8} " + "; ".join(f"v={v}: T_A {(1 - a[j, 0] / 100) * 256 / a[j, 1]:5.1f} s, "
+                                         f"v*T_A {v * (1 - a[j, 0] / 100) * 256 / a[j, 1]:6.1f} m"
+                                         for j, (_, _, v) in enumerate(COLS["c"])))
