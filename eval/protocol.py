@@ -64,8 +64,8 @@ class Protocol:
 PROTOCOLS = {
     "v1": Protocol("v1", margin_m=0.0, time_factor=1.6, max_episode_s=250.0, episode_speed="min",
                    clear_radius_m=2.0, density_area_m2=20.0),
-    "paper": Protocol("paper", margin_m=0.2, time_factor=2.0, max_episode_s=80.0, episode_speed="mean",
-                      clear_radius_m=0.5, density_area_m2=20.0),
+    "paper": Protocol("paper", margin_m=0.1, time_factor=2.0, max_episode_s=80.0, episode_speed="mean",
+                      clear_radius_m=0.5, density_area_m2=10.0),
 }
 
 

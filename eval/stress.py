@@ -251,8 +251,9 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
         "method": method, "protocol": protocol.name,
         "config": {**sig, "key": cfg.key, "layout": "circle-swap"}, "signature": sig,
         "maps": rows,
-        "mean": {k: float(np.mean([r[k] for r in rows])) for k in METRIC_KEYS},
-        "std": {k: float(np.std([r[k] for r in rows])) for k in METRIC_KEYS},
+        # a map row kept in partial/ from before arrival_safe existed has no such key: NaN, printed as "–"
+        "mean": {k: float(np.mean([r.get(k, np.nan) for r in rows])) for k in METRIC_KEYS},
+        "std": {k: float(np.std([r.get(k, np.nan) for r in rows])) for k in METRIC_KEYS},
         "wall_s": wall,  # this invocation (0-ish when every map came from partial/)
         "episode_wall_s": float(np.mean([r["wall_s"] for r in rows])),  # per episode, incl. JIT compile
         "episode_sim_s": float(np.mean([r["episode_s"] for r in rows])),
