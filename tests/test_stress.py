@@ -74,12 +74,12 @@ def test_markdown_and_latex_mark_placement():
 
 
 def test_sr_arrival_and_timing_tables():
-    res = {"dcbf": {"c1": {"mean": {"sr": 0.912, "arrival": 0.5}, "episode_wall_s": 12.34}},
+    res = {"dcbf": {"c1": {"mean": {"sr": 0.912, "arrival": 0.5, "arrival_safe": 0.456}, "episode_wall_s": 12.34}},
            "goal": {"c2": {"mean": {"sr": 0.0, "arrival": float("nan")}, "episode_wall_s": 3.0}}}
     md = tables.render_sr_arrival_markdown(res, PANEL.columns, methods=["dcbf", "goal", "apf"])
     rows = md.strip().split("\n")
     assert rows[0] == "| Method | N=1 | N=2 |"
-    assert rows[2] == "| D-CBF | 91.2 / 50.0 | – |"
+    assert rows[2] == "| D-CBF | 91.2 / 50.0 / 45.6 | – |"
     assert rows[3] == "| Goal, no avoidance (ref.) | – | – |"  # a non-finite arrival is not printed as a number
     assert rows[4] == "| APF-CPP | – | – |"
     t = tables.render_timing_markdown(res, PANEL.columns, methods=["dcbf", "goal"]).strip().split("\n")
@@ -142,7 +142,9 @@ def test_quick_sweep_writes_and_resumes(tmp_path):
         with open(os.path.join(out, "runs", f"{m}__N8_rho0.5_vrand.json")) as f:
             runs[m] = json.load(f)
         r = runs[m]
-        assert set(r["mean"]) >= {"sr", "cr", "mfct"} and len(r["maps"]) == 1
+        assert set(r["mean"]) >= {"sr", "cr", "mfct", "arrival_safe"} and len(r["maps"]) == 1
+        assert 0.0 <= r["mean"]["arrival_safe"] <= min(r["mean"]["sr"], r["mean"]["arrival"]) + 1e-9
+        assert r["protocol"] == "v1" and r["signature"]["protocol"] == "v1"
         assert r["wall_s"] > 0 and r["episode_wall_s"] > 0 and r["device"]
     assert runs["goal"]["maps"][0]["seed"] == runs["apf"]["maps"][0]["seed"] == 0  # same map for both
     md = open(os.path.join(out, "stress_table.md")).read()
