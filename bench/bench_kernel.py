@@ -28,7 +28,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
 from bench_sensing import TRAIN_TYPE_CYCLE, big_scene, timed, train_scene  # noqa: E402  same folder
-from test_raycast import make_scene, random_rotation  # noqa: E402  the tests' random scenes
+from test_raycast import make_scene, mj_ray_depth, random_rotation  # noqa: E402  the tests' scenes, mj_ray
 
 from panodp_mjx import depth_kernel, raycast  # noqa: E402
 from panodp_mjx.cameras import camera_dirs_b  # noqa: E402
@@ -36,20 +36,6 @@ from panodp_mjx.config import SensorConfig  # noqa: E402
 from panodp_mjx.provenance import device_kind, today  # noqa: E402
 
 TOL_M = 1e-4
-
-
-def mj_ray_reference(m, data, origins, dirs, bodies, geomgroup, d_max) -> np.ndarray:
-    """(N, ...) mj_ray distances (float64, C), bodyexclude = bodies[n], misses and hits beyond d_max read d_max."""
-    flat = np.asarray(dirs, np.float64).reshape(dirs.shape[0], -1, 3)
-    out = np.full(flat.shape[:2], np.inf)
-    gg = np.asarray(geomgroup, np.uint8)
-    gid1 = np.zeros(1, np.int32)
-    for n in range(flat.shape[0]):
-        o = np.asarray(origins[n], np.float64)
-        for r in range(flat.shape[1]):
-            x = mujoco.mj_ray(m, data, o, flat[n, r], gg, 1, int(bodies[n]), gid1)
-            out[n, r] = np.inf if x < 0 else x
-    return np.minimum(out, d_max).reshape(dirs.shape[:-1])
 
 
 def compare(got: np.ndarray, ref: np.ndarray, d_max: float) -> dict:
@@ -72,8 +58,8 @@ def parity(a) -> dict:
         origin = np.asarray(data.geom_xpos[world.info.drone_geom], np.float32)
         R_wb = random_rotation(np.random.default_rng(2000 + seed), origin.shape[0]).astype(np.float32)
         dirs_w = np.einsum("nij,chwj->nchwi", R_wb, camera_dirs_b(sensor))
-        ref = mj_ray_reference(world.model, data, origin, dirs_w, world.info.drone_body, sensor.geomgroup,
-                               sensor.d_max_m)
+        ref = mj_ray_depth(world.model, data, origin, dirs_w, world.info.drone_body, sensor.geomgroup,
+                           sensor.d_max_m)
         exact = SensorConfig(width=a.res, height=a.res, max_candidates=10_000, backend="jax")
         fk = jax.jit(lambda mx, d, o, R: depth_kernel.sense_depth(geoms, mx, d, o, R, sensor))
         fj = jax.jit(lambda mx, d, o, R: raycast.sense_depth(geoms, mx, d, o, R, exact))

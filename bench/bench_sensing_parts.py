@@ -64,21 +64,28 @@ def parts(geoms, sensor):
 TYPE_CYCLES = {"mixed": TRAIN_TYPE_CYCLE, "sphere": ("sphere",)}
 
 
-def summarize_trace(trace_dir: str, top: int = 25) -> list:
-    """[(kernel name, total ms, calls)] of the device events in the Perfetto trace(s) under trace_dir."""
+def trace_events(trace_dir: str):
+    """The complete device / host events (ph "X", with a duration; Python frames left out) of the Perfetto
+    trace(s) under trace_dir."""
     files = (glob.glob(os.path.join(trace_dir, "**", "perfetto_trace.json.gz"), recursive=True)
              or glob.glob(os.path.join(trace_dir, "**", "*.trace.json.gz"), recursive=True))
     if not files:
-        raise SystemExit(f"--summarize {trace_dir}: no *.trace.json.gz / perfetto_trace.json.gz found")
-    total, calls = collections.Counter(), collections.Counter()
+        raise SystemExit(f"{trace_dir}: no *.trace.json.gz / perfetto_trace.json.gz found")
     for f in files:
         with gzip.open(f, "rt") as fh:
             events = json.load(fh)
         events = events.get("traceEvents", events) if isinstance(events, dict) else events
         for e in events:
             if e.get("ph") == "X" and "dur" in e and not str(e.get("name", "")).startswith("$"):  # not Python
-                total[e.get("name", "?")] += e["dur"] / 1e3
-                calls[e.get("name", "?")] += 1
+                yield e
+
+
+def summarize_trace(trace_dir: str, top: int = 25) -> list:
+    """[(kernel name, total ms, calls)] of the device events in the Perfetto trace(s) under trace_dir."""
+    total, calls = collections.Counter(), collections.Counter()
+    for e in trace_events(trace_dir):
+        total[e.get("name", "?")] += e["dur"] / 1e3
+        calls[e.get("name", "?")] += 1
     rows = [(n, ms, calls[n]) for n, ms in total.most_common(top)]
     for n, ms, c in rows:
         print(f"{ms:10.3f} ms {c:6d} x  {n[:110]}")

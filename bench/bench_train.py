@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import time
 
 import jax
@@ -25,25 +24,16 @@ def trace_parts(trace_dir: str) -> dict:
     """Device time (ms) per named scope of the profiler trace under trace_dir; backward passes count with their
     forward scope (their op names carry it, e.g. transpose(jvp(physics))); the rest is "other"."""
     import collections
-    import glob
-    import gzip
-    files = (glob.glob(os.path.join(trace_dir, "**", "perfetto_trace.json.gz"), recursive=True)
-             or glob.glob(os.path.join(trace_dir, "**", "*.trace.json.gz"), recursive=True))
+    from bench_sensing_parts import trace_events  # same folder (python bench/...)
     total, other = collections.Counter(), collections.Counter()
-    for f in files:
-        with gzip.open(f, "rt") as fh:
-            events = json.load(fh)
-        events = events.get("traceEvents", events) if isinstance(events, dict) else events
-        for e in events:
-            if e.get("ph") != "X" or "dur" not in e or str(e.get("name", "")).startswith("$"):
-                continue
-            text = f"{e.get('name', '')} {json.dumps(e.get('args', {}))}"
-            part = next((p for p in PARTS if p in text), None)
-            if part is None and "panodp_depth" in text:
-                part = "sensing"
-            total[part or "other"] += e["dur"] / 1e3
-            if part is None:
-                other[str(e.get("name", "?"))[:80]] += e["dur"] / 1e3
+    for e in trace_events(trace_dir):
+        text = f"{e.get('name', '')} {json.dumps(e.get('args', {}))}"
+        part = next((p for p in PARTS if p in text), None)
+        if part is None and "panodp_depth" in text:
+            part = "sensing"
+        total[part or "other"] += e["dur"] / 1e3
+        if part is None:
+            other[str(e.get("name", "?"))[:80]] += e["dur"] / 1e3
     return {"parts_ms": dict(total), "other_top_ms": dict(other.most_common(12))}
 
 
