@@ -16,7 +16,6 @@ all in one process (same card). big: one world of N drones on rings with spheres
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -30,7 +29,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from bench_sensing import TRAIN_TYPE_CYCLE, big_scene, timed, train_scene  # noqa: E402  same folder
 from test_raycast import make_scene, mj_ray_depth, random_rotation  # noqa: E402  the tests' scenes, mj_ray
 
-from panodp_mjx import depth_kernel, raycast  # noqa: E402
+from panodp_mjx import depth_kernel, jsonio, raycast  # noqa: E402
 from panodp_mjx.cameras import camera_dirs_b  # noqa: E402
 from panodp_mjx.config import SensorConfig  # noqa: E402
 from panodp_mjx.provenance import device_kind, today  # noqa: E402
@@ -162,8 +161,7 @@ def main(argv=None) -> int:
     res = {"parity": parity, "speed": speed, "big": big}[a.task](a)
     res.update(device=device_kind(), date=today(), jax=jax.__version__, mujoco=mujoco.__version__)
     if a.json:
-        with open(a.json, "w") as f:
-            json.dump(res, f, indent=2)
+        jsonio.write_json(res, a.json)
     return 0
 
 

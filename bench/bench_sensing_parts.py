@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from bench_sensing import TRAIN_TYPE_CYCLE, int_list, timed, train_scene  # same folder (python bench/...)
-from panodp_mjx import raycast
+from panodp_mjx import jsonio, raycast
 from panodp_mjx.config import SensorConfig
 from panodp_mjx.provenance import device_kind, today
 
@@ -142,8 +142,7 @@ def main(argv=None) -> int:
            "types": a.types,
            "rays": rays, "groups": {int(g.geom_type): g.size for g in geoms.groups}, "rows": rows}
     if a.json:
-        with open(a.json, "w") as f:
-            json.dump(res, f, indent=2)
+        jsonio.write_json(res, a.json)
     return 0
 
 

@@ -12,7 +12,7 @@ import time
 
 import jax
 
-from panodp_mjx import sensing, training
+from panodp_mjx import jsonio, sensing, training
 from panodp_mjx.config import SENSOR_BACKENDS
 from train import trainer
 
@@ -87,8 +87,7 @@ def main(argv=None) -> int:
           f"iteration {res['iter_s_median']:.3f} s (median of {a.iters}), peak memory {peak:.2f} GiB, "
           f"loss {res['loss']:.3f}")
     if a.json:
-        with open(a.json, "w") as f:
-            json.dump(res, f, indent=2)
+        jsonio.write_json(res, a.json)
     return 0
 
 

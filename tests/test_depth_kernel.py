@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import copy
-
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 import pytest
 
 from panodp_mjx import depth_kernel, raycast, sensing
 from panodp_mjx.cameras import camera_dirs_b
 from panodp_mjx.config import ConfigError, SensorConfig, from_dict
-from test_raycast import D_MAX, SMALL_SENSOR, TOL_M, drone_origins, make_scene, mj_ray_depth, random_rotation
+from test_raycast import (D_MAX, SMALL_SENSOR, TOL_M, drone_origins, make_scene, mj_ray_depth, random_rotation,
+                          two_sized_worlds)
 
 
 def kernel_depth(geoms, sensor, mx, d, origin, R_wb, **kw):
@@ -45,8 +43,7 @@ def test_kernel_self_index_subset_and_vmap_over_worlds():
     """Rows for a subset of drones see everyone but themselves; per-world sizes under vmap are honoured."""
     sensor = SensorConfig(width=8, height=8, fov_deg=100.0)
     world, data, mx, d = make_scene(4, n_drones=3, n_obs=16)
-    m = world.model
-    geoms = raycast.SensedGeoms.from_model(m, world.info, sensor)
+    geoms = raycast.SensedGeoms.from_model(world.model, world.info, sensor)
     origin = drone_origins(world, data)
     R_wb = random_rotation(np.random.default_rng(6), 3).astype(np.float32)
     sel = np.array([2, 0])
@@ -54,24 +51,13 @@ def test_kernel_self_index_subset_and_vmap_over_worlds():
     ref = reference(world, data, origin[sel], R_wb[sel], sensor, bodies=world.info.drone_body[sel])
     np.testing.assert_allclose(got, ref, atol=TOL_M, rtol=0)
 
-    scale = np.ones((2, m.ngeom, 1))
-    scale[1, world.info.obstacle_geom] = 1.5
-    sizes = m.geom_size[None] * scale
-    mx_b = mx.replace(geom_size=jnp.asarray(sizes, jnp.float32))
-    axes = jax.tree.map(lambda _: None, mx).replace(geom_size=0)
-    d_b = jax.tree.map(lambda a: jnp.stack([a, a]), d)
+    mx_b, axes, d_b, hosts = two_sized_worlds(world, data, mx, d, 1.5)
     fn = jax.vmap(lambda mx_w, d_w: depth_kernel.sense_depth(geoms, mx_w, d_w, origin, R_wb, sensor),
                   in_axes=(axes, 0))
     both = np.asarray(jax.jit(fn)(mx_b, d_b))
     assert not np.allclose(both[0], both[1])
-    for w in range(2):
-        m_w = copy.deepcopy(m)
-        m_w.geom_size[:] = sizes[w]
-        m_w.geom_rbound[world.info.obstacle_geom] *= scale[w, world.info.obstacle_geom, 0]
-        data_w = mujoco.MjData(m_w)
-        data_w.qpos[:], data_w.mocap_pos[:] = data.qpos, data.mocap_pos
-        mujoco.mj_kinematics(m_w, data_w)
-        dirs_w = np.einsum("nij,chwj->nchwi", R_wb, camera_dirs_b(sensor))
+    dirs_w = np.einsum("nij,chwj->nchwi", R_wb, camera_dirs_b(sensor))
+    for w, (m_w, data_w) in enumerate(hosts):
         ref = mj_ray_depth(m_w, data_w, origin, dirs_w, world.info.drone_body, sensor.geomgroup, sensor.d_max_m)
         np.testing.assert_allclose(both[w], ref, atol=TOL_M, rtol=0)
 

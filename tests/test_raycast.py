@@ -208,21 +208,17 @@ def test_culling_exact_when_k_covers_groups_and_chunking_identical():
     assert np.all(culled >= exact - TOL_M) and np.any(culled > exact + TOL_M)
 
 
-def test_vmap_over_worlds_with_different_obstacle_sizes():
-    world, data, mx, d = make_scene(7, n_drones=3, n_obs=16)
+def two_sized_worlds(world, data, mx, d, factor: float):
+    """Two worlds of one model, the second with every obstacle `factor` times larger: the batched model and data
+    (vmap axes) and, per world, its host model and data with kinematics run (the mj_ray reference)."""
     m = world.model
-    geoms = raycast.SensedGeoms.from_model(m, world.info, SensorConfig())
     scale = np.ones((2, m.ngeom, 1))
-    scale[1, world.info.obstacle_geom] = 1.6
+    scale[1, world.info.obstacle_geom] = factor
     sizes = m.geom_size[None] * scale
     mx_b = mx.replace(geom_size=jnp.asarray(sizes, jnp.float32))
     axes = jax.tree.map(lambda _: None, mx).replace(geom_size=0)
     d_b = jax.tree.map(lambda a: jnp.stack([a, a]), d)
-    origin = drone_origins(world, data)
-    dirs = random_dirs(np.random.default_rng(7), (3, 200))
-    fn = jax.vmap(lambda mx_w, d_w: raycast.cast(geoms, mx_w, d_w, origin, dirs, D_MAX, 8, cand_block=TEST_BLOCK), in_axes=(axes, 0))
-    got = np.asarray(jax.jit(fn)(mx_b, d_b))
-    assert not np.allclose(got[0], got[1])
+    hosts = []
     for w in range(2):
         m_w = copy.deepcopy(m)
         m_w.geom_size[:] = sizes[w]
@@ -230,6 +226,20 @@ def test_vmap_over_worlds_with_different_obstacle_sizes():
         data_w = mujoco.MjData(m_w)
         data_w.qpos[:], data_w.mocap_pos[:] = data.qpos, data.mocap_pos
         mujoco.mj_kinematics(m_w, data_w)
+        hosts.append((m_w, data_w))
+    return mx_b, axes, d_b, hosts
+
+
+def test_vmap_over_worlds_with_different_obstacle_sizes():
+    world, data, mx, d = make_scene(7, n_drones=3, n_obs=16)
+    geoms = raycast.SensedGeoms.from_model(world.model, world.info, SensorConfig())
+    mx_b, axes, d_b, hosts = two_sized_worlds(world, data, mx, d, 1.6)
+    origin = drone_origins(world, data)
+    dirs = random_dirs(np.random.default_rng(7), (3, 200))
+    fn = jax.vmap(lambda mx_w, d_w: raycast.cast(geoms, mx_w, d_w, origin, dirs, D_MAX, 8, cand_block=TEST_BLOCK), in_axes=(axes, 0))
+    got = np.asarray(jax.jit(fn)(mx_b, d_b))
+    assert not np.allclose(got[0], got[1])
+    for w, (m_w, data_w) in enumerate(hosts):
         ref = mj_ray_depth(m_w, data_w, origin, dirs, world.info.drone_body, (1, 1, 0, 0, 0, 0), D_MAX)
         np.testing.assert_allclose(got[w], ref, atol=TOL_M, rtol=0)
 
