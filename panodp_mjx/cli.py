@@ -290,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--resume", default=None, help="resume the run in this directory (from its newest checkpoint)")
     s.add_argument("--overwrite", action="store_true", help="start a new run in --out even if it holds an old run; "
                    "the old run is moved aside to OUT.old-<date-time>, never deleted")
+    s.add_argument("--set", action="append", default=None, metavar="KEY=VALUE",
+                   help="override one config field of a new run, e.g. --set grad_decay_per_second=false "
+                        "--set dyn.n_substeps=2 (repeatable; unknown keys are refused by name)")
     s.add_argument("--init", default=None, metavar="POLICY_DIR",
                    help="warm-start a new run from an exported policy (same variant and policy config), fresh optimizer")
     s.add_argument("--no-tensorboard", action="store_true",

@@ -525,6 +525,44 @@ def to_dict(obj: Any) -> dict:
     return conv(obj)
 
 
+def parse_overrides(items: Sequence[str] | None, where: str = "--set") -> dict:
+    """`key.sub=value` strings -> a nested dict; values are read as YAML scalars/lists (`0.5`, `false`, `[1, 2]`).
+
+    Raises:
+      ConfigError: an item without `=`, an empty key segment, or a value that is not valid YAML.
+    """
+    out: dict = {}
+    for item in items or ():
+        key, eq, raw = str(item).partition("=")
+        parts = key.strip().split(".")
+        if not eq or not all(p.strip() for p in parts):
+            raise ConfigError(f"{where} {item!r}: expected KEY=VALUE with KEY like `lr` or `sensor.width`")
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else ""
+        except yaml.YAMLError as e:
+            raise ConfigError(f"{where} {item!r}: the value is not valid YAML ({e})") from None
+        if isinstance(value, str):  # YAML 1.1 reads `5e-4` (no dot) as a string
+            try:
+                value = float(value)
+            except ValueError:
+                pass
+        node = out
+        for p in parts[:-1]:
+            node = node.setdefault(p.strip(), {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{where} {item!r}: {p} was already set to a value, not a mapping")
+        node[parts[-1].strip()] = value
+    return out
+
+
+def merge_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
+    """`data` with `overrides` merged in depth (mappings merge key by key, anything else replaces)."""
+    out = dict(data)
+    for k, v in overrides.items():
+        out[k] = merge_overrides(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out
+
+
 def replace(obj: T, **changes: Any) -> T:
     """dataclasses.replace with validation (re-runs __post_init__)."""
     return dataclasses.replace(obj, **changes)
@@ -532,5 +570,5 @@ def replace(obj: T, **changes: Any) -> T:
 
 __all__ = [
     "WindConfig", "BambooConfig", "SceneConfig", "DynamicsConfig", "SensorConfig", "PanoramaConfig", "EvalConfig", "forward_sensor",
-    "from_dict", "load_yaml", "to_dict", "replace", "Sequence",
+    "from_dict", "load_yaml", "to_dict", "parse_overrides", "merge_overrides", "replace", "Sequence",
 ]

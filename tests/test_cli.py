@@ -73,3 +73,32 @@ def test_start_up_prints_no_warp_probe_noise():
                          env={**os.environ, "JAX_PLATFORMS": "cpu"})
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "warp False" and "Failed to import" not in res.stderr + res.stdout
+
+
+def test_train_set_overrides_nested_fields_and_refuses_unknown_keys_by_name():
+    from panodp_mjx.config import parse_overrides
+    from panodp_mjx.errors import ConfigError
+    from train import trainer
+    args = cli.build_parser().parse_args(["train", "--config", "panodp_cpu", "--set", "grad_decay_per_second=false",
+                                          "--set", "dyn.n_substeps=2", "--set", "lr=5e-4"])
+    over = parse_overrides(args.set)
+    assert over == {"grad_decay_per_second": False, "dyn": {"n_substeps": 2}, "lr": 5e-4}
+    base, tc = trainer.load_config("panodp_cpu"), trainer.load_config("panodp_cpu", over)
+    assert (tc.grad_decay_per_second, tc.dyn.n_substeps, tc.lr) == (False, 2, 5e-4)
+    assert tc.dyn.ctrl_hz == base.dyn.ctrl_hz and tc.sensor == base.sensor  # the rest of the nested config stays
+    assert tc.step_decay == pytest.approx(base.grad_decay) and base.step_decay > base.grad_decay
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['n_subteps'\]"):
+        trainer.load_config("panodp_cpu", parse_overrides(["dyn.n_subteps=2"]))
+    with pytest.raises(ConfigError, match="expected KEY=VALUE"):
+        parse_overrides(["lr"])
+    with pytest.raises(ConfigError, match="n_substeps"):
+        trainer.load_config("panodp_cpu", parse_overrides(["dyn.n_substeps=0"]))
+
+
+def test_train_set_is_refused_on_resume(tmp_path):
+    from panodp_mjx.errors import ConfigError
+    from train import trainer
+    trainer._write_yaml(trainer.load_config("panodp_cpu"), str(tmp_path / trainer.CONFIG_FILE))
+    args = cli.build_parser().parse_args(["train", "--resume", str(tmp_path), "--set", "lr=1e-4"])
+    with pytest.raises(ConfigError, match="--set applies to a new run"):
+        trainer.main(args)

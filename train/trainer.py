@@ -15,7 +15,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from panodp_mjx import checkpoint, jsonio, policy, provenance, training
-from panodp_mjx.config import from_dict, load_yaml, to_dict
+from panodp_mjx.config import from_dict, load_yaml, merge_overrides, parse_overrides, to_dict
 from panodp_mjx.errors import ConfigError, FileFormatError, RunDirError
 from train import tb_log
 
@@ -45,7 +45,12 @@ def available_configs() -> list[str]:
 
 
 def load_config(name_or_path: str, overrides: dict | None = None) -> training.TrainConfig:
-    """A TrainConfig from a YAML path or a name in train/configs; unknown keys and bad values are refused."""
+    """A TrainConfig from a YAML path or a name in train/configs; unknown keys and bad values are refused.
+
+    Args:
+      name_or_path: a YAML file or a config name.
+      overrides: a nested mapping merged in depth over the file's values (e.g. from `--set`, `parse_overrides`).
+    """
     path = name_or_path if os.path.isfile(name_or_path) else os.path.join(CONFIG_DIR, f"{name_or_path}.yaml")
     if not os.path.isfile(path):
         raise ConfigError(f"{name_or_path}: no such config file or name; names: {available_configs()}")
@@ -53,7 +58,7 @@ def load_config(name_or_path: str, overrides: dict | None = None) -> training.Tr
         raise ConfigError(f"{name_or_path}: a PPO config (algo: ppo); run it with `panodp train --algo ppo`")
     tc = load_yaml(training.TrainConfig, path)
     if overrides:
-        tc = from_dict(training.TrainConfig, {**to_dict(tc), **overrides}, where=path)
+        tc = from_dict(training.TrainConfig, merge_overrides(to_dict(tc), overrides), where=f"{path} with --set")
     return tc
 
 
@@ -332,7 +337,8 @@ def main(args) -> int:
         if seed is not None and seed != tc.seed:
             raise ConfigError(f"--seed {seed}: the run in {run_dir} was started with seed {tc.seed}; "
                               "a resumed run keeps its seed")
-        for flag, value in (("--init", getattr(args, "init", None)), ("--overwrite", getattr(args, "overwrite", False))):
+        for flag, value in (("--init", getattr(args, "init", None)), ("--overwrite", getattr(args, "overwrite", False)),
+                            ("--set", getattr(args, "set", None))):
             if value:
                 raise ConfigError(f"{flag} applies to a new run, not to --resume {run_dir}")
         if args.out and os.path.abspath(args.out) != os.path.abspath(run_dir):
@@ -340,7 +346,10 @@ def main(args) -> int:
     else:
         if not args.config:
             raise ConfigError("panodp train: --config NAME_OR_PATH is required for a new run (or --resume DIR)")
-        tc = load_config(args.config, None if seed is None else {"seed": seed})
+        overrides = parse_overrides(getattr(args, "set", None))
+        if seed is not None:
+            overrides["seed"] = seed
+        tc = load_config(args.config, overrides)
         run_dir = args.out or os.path.join("runs", f"{tc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
     run(tc, run_dir, iters=args.iters, minutes=args.minutes, resume=bool(args.resume),
         init_policy=getattr(args, "init", None), overwrite=bool(getattr(args, "overwrite", False)),
