@@ -1,4 +1,4 @@
-# One device-tool call: the GPU benchmarks of docs/BENCHMARKS.md, each step time-boxed, JSON + logs to $OUT.
+# One device-tool call: the GPU benchmarks of docs/SPEED.md, each step time-boxed, JSON + logs to $OUT.
 source bench/gpu_setup.sh || exit 1
 O=${OUT:-/tmp/out}; mkdir -p $O
 date -u +%F | tee $O/date.txt

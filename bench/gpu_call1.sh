@@ -1,4 +1,4 @@
-# One device-tool call (~7 min): the GPU benchmarks of docs/BENCHMARKS.md (bench/gpu_bench.sh with sensing).
+# One device-tool call (~7 min): the GPU benchmarks of docs/SPEED.md (bench/gpu_bench.sh with sensing).
 # PROBES=1 adds one N = 512 circle-swap episode of dcbf and of panodp (episode wall time).
 export PYTHONUNBUFFERED=1 WITH_SENSING=${WITH_SENSING-1} T_STEP=${T_STEP:-80} T_BIG=${T_BIG:-170} T_TRAIN=${T_TRAIN:-150}
 bash bench/gpu_bench.sh

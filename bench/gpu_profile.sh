@@ -1,4 +1,4 @@
-# One short device-tool call (~2 min): where the GPU sensing time goes (docs/BENCHMARKS.md, "Reading"). Times the
+# One short device-tool call (~2 min): where the GPU sensing time goes (docs/SPEED.md, "Reading"). Times the
 # parts of sense_depth on the 128 x 8 training layout, mixed and all-sphere obstacles, and saves a profiler trace
 # of the K = 64 call; JSON, logs and the trace's kernel summary go to $OUT (the trace itself is bundled).
 source bench/gpu_setup.sh || exit 1

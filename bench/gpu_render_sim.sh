@@ -1,5 +1,5 @@
 # Part of a device-tool call (after `source bench/gpu_setup.sh`): simulates the N = 512 circle-swap video of
-# docs/BENCHMARKS.md (the CPU video's exact command) with --save-trajectory into $OUT; render it locally with
+# docs/SPEED.md (the CPU video's exact command) with --save-trajectory into $OUT; render it locally with
 # `panodp render ... --trajectory`. The device tool returns files up to 16 MiB, so a larger trajectory is split
 # into 15 MB parts (`cat traj_panodp_n512.npz.part* > traj.npz` here). Time box: T_RENDER seconds (default 150).
 O=${OUT:-/tmp/out}; mkdir -p $O

@@ -3,10 +3,10 @@
     panodp bench stress [--quick] [--out DIR] [--methods a,b,...]
     python -m eval.stress stress [--quick] [--out DIR] [--methods ...] [--maps M] [--episode-s S] [--shard K/N]
 
-Three sweeps (docs/BENCHMARK.md "Sweeps"), each configuration on `maps` independently generated maps with scene seeds
-seed, seed + 1, ... (default 0, 1, 2). The map of a configuration depends only on (seed, N, rho_obs), so every method
-is tested on identical maps; the episode seed (per-drone speeds / dynamics, wind) is the map seed, so it is identical
-across methods too.
+Three sweeps (docs/STRESS-BENCHMARK.md "Sweeps"), each configuration on `maps` independently generated maps with
+scene seeds seed, seed + 1, ... (default 0, 1, 2). The map of a configuration depends only on (seed, N, rho_obs), so
+every method is tested on identical maps; the episode seed (per-drone speeds / dynamics, wind) is the map seed, so
+it is identical across methods too.
 
   (a) scale:   N in {64, 128, 256, 512}, rho_obs = 1, v ~ U[0.75, 3.25] m/s
   (b) density: rho_obs in {0.5, 1, 1.5, 2}, N = 256, v ~ U[0.75, 3.25] m/s
@@ -306,7 +306,7 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
     dates = sorted({r.get("date", "?") for per in res.values() for r in per.values()})
     proto = get_protocol(protocol)
     head = [f"# {title} — protocol `{protocol}`", "",
-            f"Protocol `{protocol}` (docs/BENCHMARK.md): margin {proto.margin_m:g} m, clear discs "
+            f"Protocol `{protocol}` (docs/STRESS-BENCHMARK.md): margin {proto.margin_m:g} m, clear discs "
             f"{proto.clear_radius_m:g} m, ρ_obs unit {proto.density_area_m2:g} m², episode "
             f"min({proto.time_factor:g}·2R/v_{proto.episode_speed}, {proto.max_episode_s:g} s).", "",
             f"Device(s): {', '.join(devices) or '–'}; date(s) {', '.join(dates) or '–'}; maps per configuration: "
@@ -531,7 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
 def add_protocol_arg(p) -> None:
     """--protocol v1|paper (stress; default DEFAULT_PROTOCOL). Unknown names are refused by name, listing both."""
     p.add_argument("--protocol", default=None, choices=PROTOCOL_NAMES,
-                   help=f"stress-test protocol (docs/BENCHMARK.md): {', '.join(PROTOCOL_NAMES)} "
+                   help=f"stress-test protocol (docs/STRESS-BENCHMARK.md): {', '.join(PROTOCOL_NAMES)} "
                         f"(default {DEFAULT_PROTOCOL})")
 
 

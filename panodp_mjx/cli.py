@@ -66,7 +66,7 @@ def _add_scene_args(p, agents_default=64):
     p.add_argument("--agents", type=_positive_int("--agents", MAX_AGENTS), default=agents_default,
                    help=f"number of drones N (1 to {MAX_AGENTS})")
     p.add_argument("--density", type=_nonneg_float("--density", MAX_DENSITY), default=1.0,
-                   help="obstacle density rho_obs (spheres per 20 m^2 of crossing disc, docs/BENCHMARK.md)")
+                   help="obstacle density rho_obs (spheres per 20 m^2 of crossing disc, docs/STRESS-BENCHMARK.md)")
     p.add_argument("--seed", type=_seed, default=0, help="scene seed (>= 0)")
     p.add_argument("--obstacles", default=None, metavar="F.xml", help="merge the obstacle geoms of this MJCF file")
     p.add_argument("--dynamic", type=_nonneg_float("--dynamic", 1.0), default=0.0,
@@ -175,7 +175,7 @@ def controller_kwargs(a) -> dict:
 def _add_protocol_arg(s) -> None:
     from eval.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES
     s.add_argument("--protocol", default=None, choices=PROTOCOL_NAMES,
-                   help=f"stress-test protocol, docs/BENCHMARK.md (default {DEFAULT_PROTOCOL})")
+                   help=f"stress-test protocol, docs/STRESS-BENCHMARK.md (default {DEFAULT_PROTOCOL})")
 
 
 def cmd_eval(a) -> int:

@@ -146,7 +146,7 @@ class BambooConfig:
 
 @dataclasses.dataclass(frozen=True)
 class SceneConfig:
-    """Circle-swap / training-world geometry. Lengths in metres; see docs/BENCHMARK.md.
+    """Circle-swap / training-world geometry. Lengths in metres; see docs/STRESS-BENCHMARK.md.
 
     Attributes:
       layout: 'circle-swap', 'train' or 'bamboo'.

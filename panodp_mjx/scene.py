@@ -1,4 +1,4 @@
-"""Scene layouts: the circle-swap benchmark, randomised training worlds, user obstacle files (docs/BENCHMARK.md).
+"""Scene layouts: the circle-swap benchmark, randomised training worlds, user obstacle files (docs/STRESS-BENCHMARK.md).
 
 Every world is built by `world.build_world`; this module only decides where drones, goals and obstacles go.
 
@@ -342,7 +342,7 @@ def check_obstacles_clear(obstacles: Sequence[Obstacle], start_w: np.ndarray, go
 
 def circle_swap(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
                 obstacles_xml: str | os.PathLike | None = None, drone_visual: bool = False) -> World:
-    """Builds the circle-swap benchmark world (docs/BENCHMARK.md).
+    """Builds the circle-swap benchmark world (docs/STRESS-BENCHMARK.md).
 
     Args:
       cfg: scene geometry; n_agents, density, seed, yaw_rad, dynamic_fraction and the ring fields are used.
@@ -714,7 +714,7 @@ def batch_train_worlds(mx, info: WorldInfo, tws: TrainWorlds):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Benchmark table (docs/BENCHMARK.md).
+# Benchmark table (docs/STRESS-BENCHMARK.md).
 
 
 def benchmark_table(ns: Sequence[int] = (64, 128, 256, 512), cfg: SceneConfig = SceneConfig(),
@@ -740,7 +740,7 @@ def benchmark_table(ns: Sequence[int] = (64, 128, 256, 512), cfg: SceneConfig = 
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description="circle-swap benchmark geometry")
-    parser.add_argument("--table", action="store_true", help="print the geometry table of docs/BENCHMARK.md")
+    parser.add_argument("--table", action="store_true", help="print the geometry table of docs/STRESS-BENCHMARK.md")
     parser.add_argument("--n", type=int, nargs="+", default=[64, 128, 256, 512])
     parser.add_argument("--density", type=float, default=1.0)
     args = parser.parse_args(argv)

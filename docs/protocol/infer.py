@@ -1,4 +1,4 @@
-"""Protocol inference from the paper's stress table (docs/BENCHMARK.md "Paper protocol: inference").
+"""Protocol inference from the paper's stress table (docs/STRESS-BENCHMARK.md "Paper protocol: inference").
 
     python docs/protocol/infer.py [path/to/panodp-paper.tex]
 
