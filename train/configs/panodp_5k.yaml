@@ -1,7 +1,7 @@
 # PanoDP at the paper's configuration (panodp.yaml: B = 1024, T = 165, four 64 x 64 cameras, gamma_g = 0.4, AdamW
 # 1e-3 cosine, psi_max = 0.75 rad) with the cosine schedule over 5 000 iterations instead of the paper's 50 000,
 # the length fixed in advance so that chunks of < 10 GPU-minutes resumed with `panodp train --resume` compose into
-# one run (bench/gpu_runs.sh; docs/TRAINING.md "Paper-size runs").
+# one run (bash bench/gpu.sh train; docs/TRAINING.md "Paper-size runs").
 name: panodp_5k
 variant: panodp
 batch_drones: 1024

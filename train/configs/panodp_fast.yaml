@@ -1,7 +1,8 @@
-# The 20-minute GPU run of issue #3 target 6c (panodp): the paper's loss, gradient decay, optimiser and full
+# A 20-minute GPU run (panodp; target: SR >= 80 % on circle-swap N = 64 within 20 min of one H100): the paper's
+# loss, gradient decay, optimiser and full
 # sensing (4 x 64 x 64 cameras for panodp, one 79 deg camera for dpd), but B = 256 drones (32 worlds x 8) and
 # T = 100 control steps (6.7 s) per iteration, so that one H100 affords ~4x more gradient steps in the same wall
-# time than B = 1024, T = 165 (docs/TRAINING.md). Trained from scratch: INIT=0 CFG_SUFFIX=_fast bash bench/gpu_train.sh
+# time than B = 1024, T = 165 (docs/TRAINING.md). From scratch: bench/gpu.sh train (bench/README.md)
 name: panodp_fast
 variant: panodp
 batch_drones: 256
