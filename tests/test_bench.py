@@ -27,3 +27,23 @@ def test_sensing_parts_writes_every_part(tmp_path, monkeypatch):
     rows = bench_sensing_parts.summarize_trace(str(trace))
     assert rows and all(ms >= 0 and calls >= 1 and not name.startswith("$") for name, ms, calls in rows)
     sys.modules.pop("bench_sensing_parts", None)
+
+
+def test_compare_runs_tables_equal_iteration_windows_and_plots(tmp_path, monkeypatch, capsys):
+    monkeypatch.syspath_prepend(BENCH)
+    import compare_runs
+    for name, scale in (("a", 1.0), ("b", 2.0)):
+        d = tmp_path / name
+        d.mkdir()
+        rows = [{"iter": it, "loss": scale * it, "succ": 0.5} for it in range(5, 65, 5)]
+        (d / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    out = tmp_path / "c.png"
+    assert compare_runs.main([str(tmp_path / "a"), str(tmp_path / "b"), "--windows", "10-20,50-60",
+                              "--keys", "loss,succ", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| a | 15.000 | 0.500 |" in text and "| b | 30.000 | 0.500 |" in text  # mean of iterations 10, 15, 20
+    assert "| a | 55.000 |" in text and out.stat().st_size > 1000
+    import pytest
+    with pytest.raises(SystemExit, match="expected LO-HI"):
+        compare_runs.parse_windows("10:20")
+    sys.modules.pop("compare_runs", None)

@@ -1,0 +1,84 @@
+"""Training curves of several runs on shared axes, and their means over iteration windows, from their log.jsonl.
+
+    python bench/compare_runs.py RUN_DIR [RUN_DIR ...] --out curves.png [--windows 1-30,60-90,100-130]
+        [--keys loss,succ,col,l_obj,jerk,grad_norm] [--labels a,b,c]
+
+Prints one Markdown table per window (mean of each key over the logged rows whose iteration lies in the window)
+and writes one PNG with a panel per key (x: iteration). Runs compared at equal iterations, not equal wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+
+def read_rows(run_dir: str) -> list[dict]:
+    path = os.path.join(run_dir, "log.jsonl")
+    if not os.path.isfile(path):
+        raise SystemExit(f"{run_dir}: no log.jsonl")
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def window_mean(rows: list[dict], lo: int, hi: int, key: str) -> float:
+    vals = [r[key] for r in rows if lo <= r["iter"] <= hi and key in r]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def parse_windows(text: str) -> list[tuple[int, int]]:
+    out = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        try:
+            out.append((int(lo), int(hi)))
+        except ValueError:
+            raise SystemExit(f"--windows {text!r}: expected LO-HI[,LO-HI...] iterations, e.g. 1-30,100-130") from None
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("runs", nargs="+")
+    p.add_argument("--out", required=True, help="output .png")
+    p.add_argument("--windows", default="1-30,60-90,100-130")
+    p.add_argument("--keys", default="loss,succ,col,l_obj,jerk,grad_norm")
+    p.add_argument("--labels", default=None, help="comma-separated, one per run (default: folder names)")
+    a = p.parse_args(argv)
+    keys = a.keys.split(",")
+    labels = a.labels.split(",") if a.labels else [os.path.basename(r.rstrip("/")) for r in a.runs]
+    if len(labels) != len(a.runs):
+        raise SystemExit(f"--labels: {len(labels)} labels for {len(a.runs)} runs")
+    logs = {lab: read_rows(r) for lab, r in zip(labels, a.runs)}
+    for lo, hi in parse_windows(a.windows):
+        print(f"\niterations {lo}-{hi}\n\n| run | " + " | ".join(keys) + " |\n| --- |" + " ---: |" * len(keys))
+        for lab, rows in logs.items():
+            print(f"| {lab} | " + " | ".join(f"{window_mean(rows, lo, hi, k):.3f}" for k in keys) + " |")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ncol = 3
+    nrow = -(-len(keys) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.0 * nrow), squeeze=False)
+    for ax, k in zip(axes.flat, keys):
+        for lab, rows in logs.items():
+            its = [r["iter"] for r in rows if k in r]
+            ax.plot(its, [r[k] for r in rows if k in r], label=lab, lw=1.2)
+        ax.set_title(k)
+        ax.set_xlabel("iteration")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(keys):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(a.out, dpi=110)
+    print(f"\nwrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
