@@ -47,6 +47,11 @@ def episode_steps(world: World, dyn: DynamicsConfig, ev: EvalConfig) -> int:
     return max(1, int(math.ceil(seconds * dyn.ctrl_hz)))
 
 
+def controller_views(controller: Controller) -> bool:
+    """The controller's policy takes the pooled camera views (concat_mlp), not the stitched panorama."""
+    return getattr(getattr(controller, "pcfg", None), "image_input", None) == "views"
+
+
 def controller_sensor(controller: Controller) -> SensorConfig | None:
     """The sensor a controller needs (None: no sensing)."""
     if not controller.needs_panorama:
@@ -69,7 +74,7 @@ def env_fingerprint(env: env_lib.Env) -> str:
         h.update(v.tobytes())
     ev = dataclasses.replace(env.eval_cfg, speed_mps=None, episode_s=None)
     h.update(repr((env.dyn, env.sensor, env.pano, ev, env.obstacles, env.failed_cams, env.freeze_on_collision,
-                   env.noise)).encode())
+                   env.noise, env.views)).encode())
     if env.sensed is not None:
         h.update(repr(env.sensed._key()).encode())
     if env.gust is not None:
@@ -114,7 +119,7 @@ class RolloutCache:
 def _make_env(world, controller, dyn, ev, pano, failed_cams, gust) -> env_lib.Env:
     pano = pano or getattr(controller, "pano", None) or PanoramaConfig()
     return env_lib.Env.create(world, dyn=dyn, sensor=controller_sensor(controller), pano=pano, eval_cfg=ev,
-                              failed_cams=tuple(failed_cams), gust=gust)
+                              failed_cams=tuple(failed_cams), gust=gust, views=controller_views(controller))
 
 
 def _episode_start(env, world, controller, seed, dyn, ev):

@@ -253,11 +253,11 @@ def make_batch_runner(controller, template, cfg: OcclusionConfig, failed_cams: t
     """A jitted f(base_mx, tws (B worlds), keys (B,)) -> per-world results (violated, arrived, active[, traj])."""
     import jax
     from panodp_mjx import dynamics, env as env_lib, scene
-    from eval.episode import controller_sensor
+    from eval.episode import controller_sensor, controller_views
     pano = getattr(controller, "pano", None)
     kw = {"pano": pano} if pano is not None else {}
     env = env_lib.Env.create(template, dyn=cfg.dyn, sensor=controller_sensor(controller), eval_cfg=cfg.ev,
-                             failed_cams=failed_cams, **kw)
+                             failed_cams=failed_cams, views=controller_views(controller), **kw)
     info, n = template.info, template.info.n_drones
 
     def one(mx, tw, key):

@@ -75,6 +75,8 @@ class Env:
       failed_cams: cameras replaced by pano.failed_depth_m before stitching.
       freeze_on_collision: a colliding drone stops and stays an obstacle.
       noise: add the preprocessing noise (training) or not (evaluation).
+      views: the policy image is the pooled camera views stacked along rows (concat_mlp,
+        `panorama.views_input`) instead of the stitched panorama.
       gust: optional spatio-temporal wind field with a method `velocity(t, pos_w (N, 3)) -> (N, 3)` (m/s),
         added to the per-episode constant wind (e.g. panodp_mjx.wind for the bamboo forest).
     """
@@ -91,12 +93,13 @@ class Env:
     freeze_on_collision: bool = True
     noise: bool = False
     gust: Any = None
+    views: bool = False
 
     @classmethod
     def create(cls, world: World, dyn: DynamicsConfig = DynamicsConfig(), sensor: SensorConfig | None = None,
                pano: PanoramaConfig = PanoramaConfig(), eval_cfg: EvalConfig = EvalConfig(),
                failed_cams: tuple = (), freeze_on_collision: bool | None = None, noise: bool = False,
-               gust: Any = None) -> "Env":
+               gust: Any = None, views: bool = False) -> "Env":
         sensed = stitcher = None
         if sensor is not None:
             sensed = raycast.SensedGeoms.from_model(world.model, world.info, sensor)
@@ -106,7 +109,8 @@ class Env:
                    stitcher=stitcher, obstacles=metrics.ObstacleGeoms.create(world.model, world.info),
                    failed_cams=tuple(failed_cams),
                    freeze_on_collision=eval_cfg.freeze_on_collision if freeze_on_collision is None
-                   else freeze_on_collision, noise=noise, gust=gust)
+                   else freeze_on_collision, noise=noise, gust=gust,
+                   views=bool(views) and sensor is not None and sensor.n_cams > 1)
 
     @property
     def n(self) -> int:
@@ -183,7 +187,8 @@ def _mocap_velocity(info: WorldInfo, t: jax.Array) -> jax.Array:
 
 
 def sense(env: Env, mx: mjx.Model, state: EnvState, rng: jax.Array | None = None) -> tuple[jax.Array, jax.Array]:
-    """Depth images (N, C, H0, W0) and the policy image (pooled panorama or forward image), stop-gradiented."""
+    """Depth images (N, C, H0, W0) and the policy image (pooled panorama, forward image or stacked views),
+    stop-gradiented."""
     pos, _ = dynamics.pos_vel(mx, state.d, env.info)
     rot = observation.attitude(dynamics.thrust_w(state.d, env.info), state.yaw)
     with jax.named_scope("sensing"):
@@ -195,7 +200,9 @@ def sense(env: Env, mx: mjx.Model, state: EnvState, rng: jax.Array | None = None
         depth = panorama.fail_cameras(depth, failed, env.pano.failed_depth_m)
     key = rng if env.noise else None
     with jax.named_scope("stitch"):
-        if env.stitcher is None:
+        if env.views:
+            image = panorama.views_input(depth, env.pano, key)
+        elif env.stitcher is None:
             image = panorama.forward_input(depth, env.pano, key)
         else:
             image = panorama.preprocess(panorama.stitch(env.stitcher, depth), env.pano, key)

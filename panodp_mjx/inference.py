@@ -82,20 +82,26 @@ class Policy:
 
         Args:
           depth_m: (..., H, W) stitched panorama (panoramic variants; `panodp depth` writes one as `panorama`) or
-            forward camera image (dpd), H, W = the training panorama / camera size.
+            forward camera image (dpd), H, W = the training panorama / camera size; for concat_mlp the camera
+            images (..., C, H0, W0) (`raw_hw`), whose pooled views are stacked along rows.
           rng: key for the training noise; None (deployment) adds none.
         Returns:
           (..., h, w) float32 with (h, w) = input_hw.
         """
         depth_m = jnp.asarray(depth_m)
         raw = self.raw_hw
-        if depth_m.ndim < 2 or tuple(depth_m.shape[-2:]) != raw:
+        if depth_m.ndim < len(raw) or tuple(depth_m.shape[-len(raw):]) != raw:
             raise InputError(f"preprocess: expected depth of trailing shape {raw} (metres), got {depth_m.shape}")
+        if self.cfg.image_input == "views":
+            return panorama.views_input(depth_m, self.pano, rng)
         return panorama.preprocess(depth_m, self.pano, rng)
 
     @property
-    def raw_hw(self) -> tuple[int, int]:
-        """(H, W) of the depth image `preprocess` takes: the panorama, or dpd's forward camera."""
+    def raw_hw(self) -> tuple[int, ...]:
+        """Trailing shape of the depth `preprocess` takes: the panorama (H, W), dpd's forward camera (H0, W0), or
+        concat_mlp's camera stack (C, H0, W0)."""
+        if self.cfg.image_input == "views":
+            return self.sensor.n_cams, self.sensor.height, self.sensor.width
         if self.variant == "dpd":
             return self.sensor.height, self.sensor.width
         return self.pano.height, self.pano.width

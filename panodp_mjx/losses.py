@@ -199,7 +199,20 @@ def total_loss(inp: LossInputs, cfg: LossConfig, dt: float) -> Tuple[jax.Array, 
 # Table-I diagnostics (logging only).
 
 
-def table_metrics(inp: LossInputs, altitude: jax.Array, cfg: LossConfig, dt: float) -> Dict[str, jax.Array]:
+# The paper's Table-I columns Jerk, Snap, Acc. and G.Aff. are the four diagnostics the DPD reference training logs
+# (loss_d_jerk, loss_d_snap, loss_d_acc, loss_ground_affinity); docs/_fidelity_draft.md gives the evidence. Jerk and
+# Acc. are our loss terms l_jrk and l_acc (logged as l_jrk / l_acc); Snap and G.Aff. are `snap_dir` and `g_aff_ref`.
+GRAVITY_MPS2 = 9.81
+
+
+def thrust_direction(accel_w: jax.Array, gravity: float = GRAVITY_MPS2) -> jax.Array:
+    """Unit thrust axis normalize(a + g e_z) (..., 3) of acceleration commands a (..., 3) (gravity not included)."""
+    thrust = accel_w + jnp.array([0.0, 0.0, gravity], accel_w.dtype)
+    return thrust / jnp.maximum(safe_norm(thrust)[..., None], 1e-6)
+
+
+def table_metrics(inp: LossInputs, altitude: jax.Array, cfg: LossConfig, dt: float,
+                  altitude_ref: float = 0.0) -> Dict[str, jax.Array]:
     """Training-rollout diagnostics of the paper's Table I.
 
     Args:
@@ -207,11 +220,17 @@ def table_metrics(inp: LossInputs, altitude: jax.Array, cfg: LossConfig, dt: flo
       altitude: (T, B) height above the floor (m), for G.Aff.
       cfg: loss config (Col., L_v, L_obj use the loss definitions).
       dt: control period (s).
+      altitude_ref: reference height of g_aff_ref (m): the centre of the training start / goal altitudes (DPD's
+        z = 0 is 1 m above its ground, the centre of its start / goal altitudes 0.5-1.5 m).
     Returns:
       succ: fraction of active drones whose margin-adjusted distances to drones and obstacles stay > 0 at every
-        active step; speed: mean |v|; ar: succ * speed; col, l_v, l_obj: the loss terms; jerk: mean
+        active step; speed: mean |v|; ar: succ * speed; col, l_v, l_obj: the loss terms.
+      Table-I Snap and G.Aff. (the DPD reference definitions): snap_dir: mean |(u_t - 2 u_{t-1} + u_{t-2}) / dt^2|^2
+        of the thrust axis u = normalize(a + g e_z); g_aff_ref: mean relu(altitude - altitude_ref)^2 ("mean
+        squared positive altitude"). Table-I Jerk and Acc. are the loss terms l_jrk and l_acc.
+      Older diagnostics (not the paper's definitions, kept for the logs that have them): jerk: mean
         |(a_t - a_{t-1}) / dt|; snap: mean |(a_t - 2 a_{t-1} + a_{t-2}) / dt^2|; acc: mean |a|; g_aff: mean
-        relu(altitude)^2 (the table caption's "mean squared positive altitude").
+        relu(altitude)^2 (height above the floor).
     """
     t, b = inp.accel_w.shape[:2]
     mask = _step_mask(inp.active, t)
@@ -222,15 +241,21 @@ def table_metrics(inp: LossInputs, altitude: jax.Array, cfg: LossConfig, dt: flo
     speed = _masked_mean(safe_norm(inp.vel_w), mask)
     d1, m1 = _accel_diffs(inp.accel_w, inp.accel_prev_w, mask)
     d2, m2 = d1[1:] - d1[:-1], m1[1:] & m1[:-1]
+    u_prev = None if inp.accel_prev_w is None else thrust_direction(inp.accel_prev_w)
+    u1, mu1 = _accel_diffs(thrust_direction(inp.accel_w), u_prev, mask)
+    u2, mu2 = u1[1:] - u1[:-1], mu1[1:] & mu1[:-1]
     return {
         "succ": succ, "ar": succ * speed, "col": term_col(inp, cfg), "l_v": term_v(inp, cfg),
         "l_obj": term_obj(inp), "jerk": _masked_mean(safe_norm(d1) / dt, m1),
         "snap": _masked_mean(safe_norm(d2) / dt ** 2, m2), "acc": _masked_mean(safe_norm(inp.accel_w), mask),
         "g_aff": _masked_mean(jnp.square(jax.nn.relu(altitude)), mask), "speed": speed,
+        "snap_dir": _masked_mean(jnp.sum(jnp.square(u2 / dt ** 2), axis=-1), mu2),
+        "g_aff_ref": _masked_mean(jnp.square(jax.nn.relu(altitude - altitude_ref)), mask),
     }
 
 
 __all__ = [
     "TERMS", "LossConfig", "LossInputs", "safe_norm", "smooth_l1", "running_average", "term_v", "term_v_hat",
     "term_col", "term_obj", "term_acc", "term_jrk", "loss_terms", "total_loss", "table_metrics",
+    "thrust_direction", "GRAVITY_MPS2",
 ]

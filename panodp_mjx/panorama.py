@@ -230,7 +230,16 @@ def forward_input(depth: jax.Array, cfg: PanoramaConfig, rng: jax.Array | None =
     return preprocess(depth[..., 0, :, :], cfg, rng)
 
 
+def views_input(depth: jax.Array, cfg: PanoramaConfig, rng: jax.Array | None = None) -> jax.Array:
+    """concat_mlp input: every camera image (..., C, H0, W0) preprocessed like the panorama (clamp, psi, noise,
+    `cfg.pool` max-pool) and the C pooled views stacked along rows: (..., C * H0/p0, W0/p1), camera k in rows
+    [k H0/p0, (k + 1) H0/p0). Flattened row-major this is the concatenation of the flattened views. No stitching.
+    """
+    x = preprocess(depth, cfg, rng)  # (..., C, h, w)
+    return jnp.reshape(x, (*x.shape[:-3], x.shape[-3] * x.shape[-2], x.shape[-1]))
+
+
 __all__ = [
-    "Stitcher", "stitch", "fail_cameras", "preprocess", "panorama_input", "forward_input", "inverse_depth",
+    "Stitcher", "stitch", "fail_cameras", "preprocess", "panorama_input", "forward_input", "views_input", "inverse_depth",
     "max_pool", "pano_angles", "pano_dirs_b", "cam_azimuths", "reprojection", "wrap_angle",
 ]

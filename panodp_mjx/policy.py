@@ -10,8 +10,14 @@ Variants (`PolicyConfig.variant`):
   panodp       12 x 64 panorama, circular CNN, GRU.
   no_circular  as panodp with zero azimuth padding (same shapes and parameter count).
   no_gru       as panodp with the GRU replaced by one dense layer of the same width (no memory).
-  concat_mlp   flattened panorama -> one hidden dense layer -> projection (no convolutions).
+  concat_mlp   the four camera views, each pooled like the panorama (4 x 16 x 16 for 64 x 64 cameras), stacked
+               along rows (64 x 16) and flattened (1024) -> one hidden dense layer -> projection (no convolutions).
   dpd          DPD-dagger: 12 x 16 forward image, the DPD reference CNN (k2 s2 / k3 / k3, no padding).
+
+`PolicyConfig.image_input` names what the image is: "panorama" (stitched, pooled), "views" (the pooled camera
+images stacked along rows: camera k is rows [k h, (k + 1) h)) or "forward" (dpd's pooled forward image). The env
+builds it (`env.Env.create(views=...)`); exports record it (an export without the field is a panorama policy).
+Parameter counts (`param_count(init_params(policy_config(v), key))`) are in docs/_fidelity_draft.md.
 """
 
 from __future__ import annotations
@@ -41,8 +47,17 @@ _PANO_CNN = dict(conv_kernels=((4, 4), (3, 3), (3, 3)), conv_strides=((4, 2), (1
 # DPD reference on 12 x 16: k2 s2 -> 6 x 8, k3 -> 4 x 6, k3 -> 2 x 4 (VALID everywhere).
 _DPD_CNN = dict(conv_kernels=((2, 2), (3, 3), (3, 3)), conv_strides=((2, 2), (1, 1), (1, 1)),
                 conv_pad_h=(0, 0, 0), conv_pad_w=(0, 0, 0))
-# concat_mlp: 768 -> 301 -> 192 brings the encoder to the panodp encoder's size (within 0.05 %).
-_MLP_HIDDEN = 301
+# DPD-dagger with PanoDP's strides and padding (zero azimuth fill: the forward image does not wrap); only the first
+# kernel differs ((4, 2) instead of (4, 4)): 12 x 16 -> 3 x 9 -> 3 x 5 -> 1 x 3, 384 features, 391 744 parameters
+# (PanoDP 514 880). Opt-in (`policy_config("dpd", dpd_layout="pano_strides")`); docs/_fidelity_draft.md says why
+# the DPD reference layout stays the default.
+_DPD_PANO_STRIDES_CNN = dict(conv_kernels=((4, 2), (3, 3), (3, 3)), conv_strides=_PANO_CNN["conv_strides"],
+                             conv_pad_h=_PANO_CNN["conv_pad_h"], conv_pad_w=_PANO_CNN["conv_pad_w"])
+DPD_LAYOUTS = {"reference": _DPD_CNN, "pano_strides": _DPD_PANO_STRIDES_CNN}
+# concat_mlp: 1024 (4 pooled 16 x 16 views) -> 238 -> 192 brings encoder + projection to panodp's (289 646 vs
+# 289 280 parameters, +0.13 %).
+_MLP_HIDDEN = 238
+IMAGE_INPUTS = ("panorama", "views", "forward")
 
 
 def _check(cond: bool, field: str, msg: str) -> None:
@@ -69,6 +84,8 @@ class PolicyConfig:
       conv_pad_w: per-layer padding of the azimuth axis (each side): circular for panodp / no_gru, zeros for
         no_circular / dpd. With circular padding every layer must map W columns to W / stride columns.
       mlp_hidden: width of the hidden layer of concat_mlp (unused by the other variants).
+      image_input: "panorama", "views" (concat_mlp) or "forward" (dpd); None takes the variant's default (see the
+        module doc). concat_mlp also accepts "panorama" (exports made before the views input).
       state_init_scale: scale of the state-embedding kernel init (DPD multiplies it by 0.5).
       out_init_scale: scale of the output-layer kernel init (small: an untrained policy outputs ~0).
     """
@@ -83,6 +100,7 @@ class PolicyConfig:
     conv_pad_h: Optional[Tuple[int, ...]] = None
     conv_pad_w: Optional[Tuple[int, ...]] = None
     mlp_hidden: int = _MLP_HIDDEN
+    image_input: Optional[str] = None
     state_init_scale: float = 0.5
     out_init_scale: float = 0.01
 
@@ -125,10 +143,13 @@ class PolicyConfig:
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
+        if self.image_input is None:
+            object.__setattr__(self, "image_input", default_image_input(self.variant))
+        allowed = {"dpd": ("forward",), "concat_mlp": ("views", "panorama")}.get(self.variant, ("panorama",))
+        _check(self.image_input in allowed, "image_input",
+               f"{self.image_input!r} is not an input of variant {self.variant!r} (allowed: {allowed})")
         if self.input_hw is None:
-            pano, fwd = PanoramaConfig(), forward_sensor()
-            object.__setattr__(self, "input_hw", _pooled_hw(fwd, pano) if self.variant == "dpd"
-                               else (pano.height // pano.pool[0], pano.width // pano.pool[1]))
+            object.__setattr__(self, "input_hw", _default_hw(self.image_input, PanoramaConfig(), None))
         try:  # lists from JSON / YAML -> tuples (the config must stay hashable: jit static argument)
             object.__setattr__(self, "input_hw", tuple(int(v) for v in self.input_hw))
             object.__setattr__(self, "conv_channels", tuple(int(c) for c in self.conv_channels))
@@ -172,23 +193,43 @@ def _pooled_hw(sensor: SensorConfig, pano: PanoramaConfig) -> Pair:
     return sensor.height // pano.pool[0], sensor.width // pano.pool[1]
 
 
+def default_image_input(variant: str) -> str:
+    """The image a variant takes by default: "forward" (dpd), "views" (concat_mlp) or "panorama"."""
+    return {"dpd": "forward", "concat_mlp": "views"}.get(variant, "panorama")
+
+
+def _default_hw(image_input: str, pano: PanoramaConfig, sensor: Optional[SensorConfig]) -> Pair:
+    if image_input == "forward":
+        return _pooled_hw(sensor or forward_sensor(), pano)
+    if image_input == "views":
+        s = sensor or SensorConfig()
+        h, w = _pooled_hw(s, pano)
+        return s.n_cams * h, w
+    return pano.height // pano.pool[0], pano.width // pano.pool[1]
+
+
 def policy_config(variant: str, pano: Optional[PanoramaConfig] = None,
-                  sensor: Optional[SensorConfig] = None, **overrides) -> PolicyConfig:
+                  sensor: Optional[SensorConfig] = None, dpd_layout: str = "reference", **overrides) -> PolicyConfig:
     """The default PolicyConfig of `variant`.
 
     Args:
       variant: one of VARIANTS.
       pano: panorama config; its pooled size is the input of the panoramic variants (default 12 x 64), and its
         pool window pools the forward image of dpd.
-      sensor: forward camera of dpd (default `forward_sensor()`, 64 x 48 -> 12 x 16).
+      sensor: forward camera of dpd (default `forward_sensor()`, 64 x 48 -> 12 x 16), or the cameras whose pooled
+        views concat_mlp takes (default `SensorConfig()`, 4 x 64 x 64 -> 64 x 16); unused by the other variants.
+      dpd_layout: CNN layout of dpd, a key of DPD_LAYOUTS: "reference" (the DPD reference CNN, default) or
+        "pano_strides" (PanoDP's strides and padding, zero fill, first kernel (4, 2)); ignored by other variants.
       **overrides: any other PolicyConfig field.
     """
     pano = pano or PanoramaConfig()
     if variant == "dpd":
-        hw = _pooled_hw(sensor or forward_sensor(), pano)
-    else:
-        hw = (pano.height // pano.pool[0], pano.width // pano.pool[1])
-    overrides.setdefault("input_hw", hw)
+        if dpd_layout not in DPD_LAYOUTS:
+            raise ConfigError(f"dpd_layout: {dpd_layout!r} is not one of {sorted(DPD_LAYOUTS)}")
+        for name, value in DPD_LAYOUTS[dpd_layout].items():
+            overrides.setdefault(name, value)
+    image_input = overrides.get("image_input") or default_image_input(variant)
+    overrides.setdefault("input_hw", _default_hw(image_input, pano, sensor))
     return PolicyConfig(variant=variant, **overrides)
 
 
@@ -346,6 +387,6 @@ def param_count(params) -> int:
 
 
 __all__ = [
-    "VARIANTS", "STATE_DIM", "PolicyConfig", "policy_config", "PanoPolicy", "Encoder", "GRUCell", "init_params",
+    "VARIANTS", "IMAGE_INPUTS", "STATE_DIM", "PolicyConfig", "policy_config", "default_image_input", "DPD_LAYOUTS", "PanoPolicy", "Encoder", "GRUCell", "init_params",
     "initial_carry", "apply", "features", "reset_carry", "param_count",
 ]

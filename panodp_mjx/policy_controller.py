@@ -27,7 +27,8 @@ def policy_dir(variant: str, checkpoint: str | None = None) -> str:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class PolicyController:
-    """Runs the shared policy on every drone from its own panorama (or forward image) and state vector."""
+    """Runs the shared policy on every drone from its own panorama (forward image, or pooled camera views for
+    concat_mlp: `pcfg.image_input`) and state vector."""
 
     pcfg: policy.PolicyConfig
     params: Any
@@ -66,7 +67,9 @@ def load(checkpoint_dir: str, name: str | None = None, variant: str | None = Non
                           f"{variant!r}{hint}")
     if not isinstance(meta.get("policy"), dict):
         raise FileFormatError(f"{mfile}: no 'policy' mapping (the policy config); not an exported policy")
-    pcfg = from_dict(policy.PolicyConfig, meta["policy"], where=f"{mfile}:policy")
+    pdict = dict(meta["policy"])
+    pdict.setdefault("image_input", "forward" if pdict.get("variant") == "dpd" else "panorama")  # older exports
+    pcfg = from_dict(policy.PolicyConfig, pdict, where=f"{mfile}:policy")
     tc = meta.get("train_config", {})
     if not isinstance(tc, dict):
         raise FileFormatError(f"{mfile}: 'train_config' must be a mapping")

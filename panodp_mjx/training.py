@@ -42,6 +42,7 @@ class TrainConfig:
       margin_range: per-drone safety margin U(min, max) (m).
       max_obstacles: sphere slots per training world. seed: run seed.
       scene: training-world geometry (layout 'train'; group sizes, densities, psi_max = train_yaw_max_rad).
+      dpd_layout: CNN layout of variant dpd (policy.DPD_LAYOUTS: "reference" or "pano_strides").
       checkpoint_every: iterations between checkpoints (0 = by time only). checkpoint_minutes: wall minutes
         between checkpoints (whichever comes first; one more at the end). log_every: iterations between log lines.
     """
@@ -61,6 +62,7 @@ class TrainConfig:
     margin_range: tuple = (0.1, 0.3)
     max_obstacles: int = 48
     seed: int = 0
+    dpd_layout: str = "reference"
     checkpoint_every: int = 100
     checkpoint_minutes: float = 5.0
     log_every: int = 10
@@ -93,6 +95,8 @@ class TrainConfig:
         _check(0 < self.grad_decay <= 1, c, "grad_decay", "must lie in (0, 1]")
         lo, hi = self.margin_range
         _check(0 <= lo <= hi, c, "margin_range", "need 0 <= min <= max")
+        _check(self.dpd_layout in policy.DPD_LAYOUTS, c, "dpd_layout",
+               f"{self.dpd_layout!r} not in {sorted(policy.DPD_LAYOUTS)}")
         _check((self.variant == "dpd") == (self.sensor.n_cams == 1), c, "sensor",
                "dpd needs one forward camera (sensor.cam_yaws_deg: [0.0]); panoramic variants need several")
 
@@ -229,9 +233,9 @@ def make_trainer(tc: TrainConfig, devices=None) -> Trainer:
     mesh = Mesh(np.array(devices), ("data",))
     template = scene.train_template(n_drones=tc.drones_per_world, max_obstacles=tc.max_obstacles, dyn=tc.dyn,
                                     drone_radius=tc.scene.drone_radius_m)
+    pcfg = policy.policy_config(tc.variant, pano=tc.pano, sensor=tc.sensor, dpd_layout=tc.dpd_layout)
     env = env_lib.Env.create(template, dyn=tc.dyn, sensor=tc.sensor, pano=tc.pano, freeze_on_collision=False,
-                             noise=True)
-    pcfg = policy.policy_config(tc.variant, pano=tc.pano, sensor=tc.sensor if tc.variant == "dpd" else None)
+                             noise=True, views=pcfg.image_input == "views")
     optimizer = make_optimizer(tc)
     base_mx = mjx.put_model(template.model)
     static = (tc, pcfg, env)
@@ -251,7 +255,8 @@ def make_trainer(tc: TrainConfig, devices=None) -> Trainer:
         inp = losses.LossInputs(active=active, **per)
         with jax.named_scope("losses"):
             total, terms = losses.total_loss(inp, tc.loss, tc.dyn.ctrl_dt)
-            table = losses.table_metrics(inp, altitude, tc.loss, tc.dyn.ctrl_dt)
+            table = losses.table_metrics(inp, altitude, tc.loss, tc.dyn.ctrl_dt,
+                                         altitude_ref=0.5 * sum(tc.scene.train_altitude_m))
         return total, {"terms": terms, "table": table}
 
     def train_step(ts: TrainState):

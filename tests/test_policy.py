@@ -40,7 +40,7 @@ def test_default_configs():
     assert P.policy_config("dpd").input_hw == (12, 16)
     for v in P.VARIANTS:
         assert P.PolicyConfig(variant=v) == P.policy_config(v)
-        assert P.policy_config(v).n_features == (301 if v == "concat_mlp" else 1024)
+        assert P.policy_config(v).n_features == (238 if v == "concat_mlp" else 1024)
     assert P.policy_config("panodp").azimuth_stride == 8
     small = P.policy_config("panodp", pano=PanoramaConfig(height=24, width=128, pool=(2, 2)))
     assert small.input_hw == (12, 64)
@@ -238,7 +238,8 @@ def test_table_metrics():
     assert float(m["snap"]) == pytest.approx(1.0 / dt ** 2)
     assert float(m["acc"]) == pytest.approx(2.5)
     assert float(m["g_aff"]) == pytest.approx(2.0)
-    assert set(m) == {"succ", "ar", "col", "l_v", "l_obj", "jerk", "snap", "acc", "g_aff", "speed"}
+    assert set(m) == {"succ", "ar", "col", "l_v", "l_obj", "jerk", "snap", "acc", "g_aff", "speed", "snap_dir",
+                      "g_aff_ref"}
 
 
 def test_loss_config_errors():

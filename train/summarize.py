@@ -3,7 +3,9 @@
     python -m train.summarize RUN_DIR [RUN_DIR ...] [--last 20]
 
 Each row: run name, final iteration, wall minutes, then the mean over the last `--last` logged points of the paper's
-Table-I columns (Loss, Succ., AR, Col., L_v, L_obj, Jerk, Snap, Acc., G.Aff., Speed) from RUN_DIR/log.jsonl.
+Table-I columns (Loss, Succ., AR, Col., L_v, L_obj, Jerk, Snap, Acc., G.Aff., Speed) from RUN_DIR/log.jsonl, with the
+paper's definitions: Jerk = l_jrk, Snap = snap_dir, Acc. = l_acc, G.Aff. = g_aff_ref (panodp_mjx/losses.table_metrics).
+Logs written before 2026-12-16 have no snap_dir / g_aff_ref: those cells read nan.
 """
 
 from __future__ import annotations
@@ -16,8 +18,8 @@ import numpy as np
 from train import trainer
 
 COLUMNS = (("loss", "Loss", 3), ("succ", "Succ.", 3), ("ar", "AR", 3), ("col", "Col.", 3), ("l_v", "L_v", 3),
-           ("l_obj", "L_obj", 3), ("jerk", "Jerk", 2), ("snap", "Snap", 1), ("acc", "Acc.", 2),
-           ("g_aff", "G.Aff.", 2), ("speed", "Speed", 2))
+           ("l_obj", "L_obj", 3), ("l_jrk", "Jerk", 2), ("snap_dir", "Snap", 2), ("l_acc", "Acc.", 2),
+           ("g_aff_ref", "G.Aff.", 3), ("speed", "Speed", 2))
 
 
 def tail_means(rows: list[dict], last: int = 20) -> dict:

@@ -1,7 +1,7 @@
 """TensorBoard event files of a training run, beside log.jsonl: every log row as scalars, a depth panorama now and then.
 
 Scalars (tag: source): `loss/total` (loss), `loss/<term>` (the unweighted loss terms l_*), `table/<key>` (the
-Table-I diagnostics: succ, ar, col, jerk, snap, acc, g_aff, speed, and any other numeric key a row gains),
+Table-I diagnostics: succ, ar, col, l_jrk, snap_dir, l_acc, g_aff_ref, speed, and any other numeric key a row gains),
 `train/learning_rate` (the cosine schedule at the latest applied update), `train/grad_norm`, `train/skipped`,
 `train/finite`, `time/iter_s`, `time/wall_s`. Images (every IMAGE_EVERY iterations and at the first logged one):
 `panorama/depth`, the stitched depth panoramas (log depth, near = bright) of the active drones of a freshly

@@ -23,8 +23,9 @@ CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "configs")
 LOG_FILE = "log.jsonl"
 CURVE_FILE = "curves.png"
 CONFIG_FILE = "config.yaml"
-# Table-I columns (paper) in the order the log and the curves show them.
-TABLE_KEYS = ("loss", "succ", "ar", "col", "l_v", "l_obj", "jerk", "snap", "acc", "g_aff", "speed")
+# Table-I columns (paper) in the order the log and the curves show them: Jerk = l_jrk, Snap = snap_dir, Acc. = l_acc,
+# G.Aff. = g_aff_ref (losses.table_metrics; logs before 2026-12-16 have no snap_dir / g_aff_ref).
+TABLE_KEYS = ("loss", "succ", "ar", "col", "l_v", "l_obj", "l_jrk", "snap_dir", "l_acc", "g_aff_ref", "speed")
 
 
 def config_algo(path: str) -> str:

@@ -1,0 +1,238 @@
+"""Fidelity to the paper (docs/_fidelity_draft.md): concat_mlp's per-camera input, the DPD-dagger layouts, the
+Table-I definitions and the 5 000-iteration configs of the five variants."""
+
+import json
+import math
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import yaml
+from mujoco import mjx
+
+from panodp_mjx import checkpoint, dynamics, env as env_lib, inference, losses as L, panorama, policy as P
+from panodp_mjx import policy_controller
+from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SensorConfig, to_dict
+from panodp_mjx.world import Obstacle, build_world
+from eval import episode
+from train import summarize, trainer
+
+SMALL_SENSOR = SensorConfig(width=16, height=16, max_candidates=16)
+SMALL_PANO = PanoramaConfig(height=24, width=64, pool=(2, 2))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# concat_mlp takes the four pooled camera views.
+
+
+def test_concat_mlp_config_takes_the_pooled_views():
+    cfg = P.policy_config("concat_mlp")
+    assert (cfg.image_input, cfg.input_hw, cfg.n_features) == ("views", (64, 16), 238)  # 4 x (64 / 4) rows
+    assert P.policy_config("concat_mlp", pano=SMALL_PANO, sensor=SMALL_SENSOR).input_hw == (32, 8)
+    assert [P.policy_config(v).image_input for v in P.VARIANTS] == [
+        "panorama", "forward", "panorama", "panorama", "views"]
+    with pytest.raises(Exception, match="image_input"):
+        P.PolicyConfig(variant="panodp", image_input="views")
+
+
+def test_views_input_is_the_concatenation_of_the_pooled_views():
+    pano = PanoramaConfig()
+    depth = jax.random.uniform(jax.random.PRNGKey(0), (2, 4, 64, 64), minval=0.5, maxval=30.0)
+    img = panorama.views_input(depth, pano)
+    assert img.shape == (2, 64, 16)
+    flat = np.asarray(img).reshape(2, -1)
+    for k in range(4):  # camera k is the k-th 256-long slice of the flat vector, pooled like the panorama
+        np.testing.assert_array_equal(flat[:, 256 * k:256 * (k + 1)],
+                                      np.asarray(panorama.preprocess(depth[:, k], pano)).reshape(2, -1))
+    changed = np.asarray(panorama.views_input(depth.at[:, 2, 10:20, 30:40].set(0.6), pano)).reshape(2, -1)
+    diff = np.any(changed != flat, axis=0)
+    assert diff[512:768].any() and not diff[:512].any() and not diff[768:].any()  # only camera 2's slice
+
+
+def test_concat_mlp_encoder_size_matches_panodp():
+    counts = {}
+    for v in ("panodp", "concat_mlp"):
+        prm = P.init_params(P.policy_config(v), jax.random.PRNGKey(0))
+        counts[v] = (P.param_count(prm), P.param_count(prm["encoder"]) + P.param_count(prm["proj"]))
+    assert counts["panodp"] == (514_880, 289_280)
+    assert counts["concat_mlp"] == (515_246, 289_646)  # 1024 * 238 + 238 + 238 * 192: +0.13 %
+
+
+def _two_drone_world():
+    return build_world(np.array([[0.0, 0.0, 2.0], [0.0, 6.0, 2.0]]), np.array([[10.0, 0.0, 2.0], [10.0, 6.0, 2.0]]),
+                       [Obstacle("sphere", (3.0, 0.0, 2.0), (0.5,))], floor=True)
+
+
+def _observation(env, world, key=jax.random.PRNGKey(0)):
+    mx = mjx.put_model(world.model)
+    params = dynamics.sample_params(key, env.dyn, env.n)
+    mx = env_lib.episode_model(env, mx, params)
+    state = env_lib.reset(env, mx, key, params)
+    return mx, state
+
+
+def test_env_hands_concat_mlp_the_views_and_the_others_the_panorama():
+    world = _two_drone_world()
+    env_v = env_lib.Env.create(world, sensor=SMALL_SENSOR, pano=SMALL_PANO, views=True)
+    env_p = env_lib.Env.create(world, sensor=SMALL_SENSOR, pano=SMALL_PANO)
+    mx, state = _observation(env_v, world)
+    depth, img = env_lib.sense(env_v, mx, state)
+    _, pano_img = env_lib.sense(env_p, mx, state)
+    assert img.shape == (2, 32, 8) and pano_img.shape == (2, 12, 32)
+    np.testing.assert_array_equal(img, panorama.views_input(depth, SMALL_PANO))
+    assert not env_lib.Env.create(world, sensor=_forward_sensor(), pano=SMALL_PANO, views=True).views
+
+
+def _forward_sensor():
+    return SensorConfig(cam_yaws_deg=(0.0,), fov_deg=79.0, width=16, height=12, max_candidates=16)
+
+
+@pytest.fixture(scope="module")
+def concat_run(tmp_path_factory):
+    run_dir = str(tmp_path_factory.mktemp("concat"))
+    tc = trainer.load_config("tiny", {"variant": "concat_mlp", "name": "tiny_concat"})
+    summary = trainer.run(tc, run_dir, iters=2, progress=False)
+    return tc, run_dir, summary
+
+
+def test_concat_mlp_tiny_training_runs(concat_run):
+    tc, run_dir, _ = concat_run
+    rows = trainer.read_log(run_dir)
+    assert rows and all(np.isfinite(r["loss"]) for r in rows)
+    meta = checkpoint.read_meta(os.path.join(run_dir, "policy"))
+    assert meta["policy"]["image_input"] == "views" and meta["policy"]["input_hw"] == [32, 8]
+
+
+def test_concat_mlp_inference_and_controller(concat_run):
+    _, run_dir, _ = concat_run
+    pol = inference.load_policy(os.path.join(run_dir, "policy"))
+    assert pol.raw_hw == (4, 16, 16) and pol.input_hw == (32, 8)
+    img = pol.preprocess(np.full((3, 4, 16, 16), 5.0, np.float32))
+    action, carry = pol(img, np.zeros((3, 10), np.float32), pol.init_carry(3))
+    assert img.shape == (3, 32, 8) and action.shape == (3, 6) and carry.shape == (3, 192)
+    # the controller in an episode: eval builds a views env for it
+    ctrl = policy_controller.load(os.path.join(run_dir, "policy"))
+    assert episode.controller_views(ctrl)
+    res = episode.run_episode(_two_drone_world(), ctrl, ev=EvalConfig(episode_s=0.5), progress=False)
+    assert res is not None
+
+
+def test_an_old_concat_mlp_export_keeps_its_panorama_input(tmp_path):
+    old = P.PolicyConfig(variant="concat_mlp", image_input="panorama", input_hw=(12, 64), mlp_hidden=301)
+    pdict = to_dict(old)
+    del pdict["image_input"]  # exports made before the field existed
+    meta = {"variant": "concat_mlp", "policy": pdict, "train_config": {}}
+    checkpoint.export_policy(str(tmp_path), P.init_params(old, jax.random.PRNGKey(0)), meta)
+    ctrl = policy_controller.load(str(tmp_path))
+    assert ctrl.pcfg == old and not episode.controller_views(ctrl)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# DPD-dagger layouts.
+
+
+def test_dpd_layouts():
+    pano = P.policy_config("panodp")
+    ref = P.policy_config("dpd")
+    alt = P.policy_config("dpd", dpd_layout="pano_strides")
+    count = lambda c: P.param_count(P.init_params(c, jax.random.PRNGKey(0)))
+    # default: the DPD reference CNN, 514 496 parameters; PanoDP 514 880 = + 32 x (16 - 4) first-layer weights
+    assert ref.conv_kernels == ((2, 2), (3, 3), (3, 3)) and ref.conv_strides == ((2, 2), (1, 1), (1, 1))
+    assert (count(ref), count(pano), count(pano) - count(ref)) == (514_496, 514_880, 32 * (16 - 4))
+    # opt-in: PanoDP's strides and padding with zero fill, only the first kernel differs; 384 features
+    assert alt.conv_strides == pano.conv_strides and alt.conv_pad_h == pano.conv_pad_h
+    assert alt.conv_pad_w == pano.conv_pad_w and alt.conv_kernels[1:] == pano.conv_kernels[1:]
+    assert alt.conv_kernels[0] != pano.conv_kernels[0] and not alt.circular
+    assert alt.feature_hw() == (1, 3) and count(alt) == 391_744
+    with pytest.raises(Exception, match="dpd_layout"):
+        P.policy_config("dpd", dpd_layout="nope")
+
+
+def test_zero_fill_no_wraparound_for_dpd_pano_strides():
+    """With zero fill, a reading at the right edge of the forward image cannot reach left-edge features."""
+    cfg = P.policy_config("dpd", dpd_layout="pano_strides")
+    prm = P.init_params(cfg, jax.random.PRNGKey(1))
+    base = jnp.zeros((1,) + cfg.input_hw)
+    f0 = P.features(prm, cfg, base)
+    f1 = P.features(prm, cfg, base.at[:, :, -1].set(5.0))
+    assert bool(jnp.all(f0[..., 0, :] == f1[..., 0, :]))  # leftmost output column untouched
+    assert not bool(jnp.all(f0[..., -1, :] == f1[..., -1, :]))
+
+
+def test_shipped_dpd_export_keeps_its_layout():
+    ctrl = policy_controller.load(policy_controller.shipped_policy_dir("dpd"))
+    assert ctrl.pcfg.conv_kernels == ((2, 2), (3, 3), (3, 3)) and ctrl.pcfg.image_input == "forward"
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Table-I definitions (hand-computed trajectories).
+
+
+def _inputs(accel, t, b=1):
+    z3, z = jnp.zeros((t, b, 3)), jnp.zeros((t, b))
+    return L.LossInputs(vel_w=z3, vel_des_w=z3, vel_yaw=z3, vel_est_yaw=z3, accel_w=accel, dist_drone=z + 5.0,
+                        v_app_drone=z, dist_obj=z + 5.0, v_app_obj=z, active=jnp.ones((b,), bool))
+
+
+def test_table_snap_is_the_second_difference_of_the_thrust_axis():
+    dt, g = 0.5, L.GRAVITY_MPS2
+    theta = np.array([0.0, 0.1, 0.3, 0.6])  # tilt of the thrust axis in the x-z plane
+    accel = jnp.asarray(np.stack([g * np.tan(theta), 0 * theta, 0 * theta], -1)[:, None], jnp.float32)
+    u = np.stack([np.sin(theta), np.zeros(4), np.cos(theta)], -1)
+    np.testing.assert_allclose(L.thrust_direction(accel)[:, 0], u, atol=1e-6)
+    d2 = u[2:] - 2 * u[1:-1] + u[:-2]
+    want = np.mean(np.sum((d2 / dt ** 2) ** 2, -1))
+    m = L.table_metrics(_inputs(accel, 4), jnp.full((4, 1), 2.0), L.LossConfig(), dt, altitude_ref=2.0)
+    assert float(m["snap_dir"]) == pytest.approx(want, rel=1e-4)
+    # a constant-direction thrust of changing magnitude has no snap (gravity-aligned commands)
+    vert = jnp.zeros((4, 1, 3)).at[:, 0, 2].set(jnp.array([0.0, 1.0, 3.0, 6.0]))
+    m = L.table_metrics(_inputs(vert, 4), jnp.full((4, 1), 2.0), L.LossConfig(), dt)
+    assert float(m["snap_dir"]) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_table_jerk_acc_are_the_loss_terms_and_g_aff_is_relative_to_the_reference():
+    dt = 0.5
+    acc = jnp.zeros((4, 2, 3)).at[:, :, 0].set(jnp.array([0.0, 1.0, 3.0, 6.0])[:, None])
+    inp = _inputs(acc, 4, 2)
+    terms = L.loss_terms(inp, L.LossConfig(), dt)
+    assert float(terms["jrk"]) == pytest.approx(np.mean(np.square([1, 2, 3])) / dt ** 2)  # Table-I Jerk
+    assert float(terms["acc"]) == pytest.approx(np.mean(np.square([0, 1, 3, 6])))  # Table-I Acc.
+    alt = jnp.array([[2.0, 1.0], [2.5, 1.5], [3.0, 2.0], [1.0, 2.4]])
+    m = L.table_metrics(inp, alt, L.LossConfig(), dt, altitude_ref=2.0)
+    assert float(m["g_aff_ref"]) == pytest.approx((0.25 + 1.0 + 0.16) / 8)  # relu(z - 2)^2 over 8 steps
+    assert float(m["g_aff"]) == pytest.approx(float(jnp.mean(alt ** 2)))  # the old height-above-floor value
+
+
+def test_table_columns_use_the_paper_definitions():
+    assert trainer.TABLE_KEYS == ("loss", "succ", "ar", "col", "l_v", "l_obj", "l_jrk", "snap_dir", "l_acc",
+                                  "g_aff_ref", "speed")
+    assert [k for k, _, _ in summarize.COLUMNS] == list(trainer.TABLE_KEYS)
+    old = [{"iter": 1, "l_jrk": 16.0, "l_acc": 2.5, "snap": 23.0, "g_aff": 4.0}]  # a log from before 2026-12-16
+    m = summarize.tail_means(old)
+    assert (m["l_jrk"], m["l_acc"]) == (16.0, 2.5) and math.isnan(m["snap_dir"]) and math.isnan(m["g_aff_ref"])
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The 5 000-iteration configs.
+
+CONFIGS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "train", "configs")
+FIVE_K = ("panodp", "dpd", "no_gru", "no_circular", "concat_mlp")
+
+
+def _yaml(name):
+    with open(os.path.join(CONFIGS, f"{name}.yaml")) as f:
+        return yaml.safe_load(f)
+
+
+def test_5k_configs_differ_only_in_the_variant():
+    base = _yaml("panodp_5k")
+    for v in FIVE_K:
+        cfg = _yaml(f"{v}_5k")
+        assert (cfg.pop("name"), cfg.pop("variant")) == (f"{v}_5k", v)
+        if v == "dpd":
+            assert cfg.pop("sensor") == _yaml("dpd")["sensor"]
+        assert cfg == {k: val for k, val in base.items() if k not in ("name", "variant")}
+        tc = trainer.load_config(f"{v}_5k")
+        assert (tc.variant, tc.iters, tc.batch_drones, tc.horizon) == (v, 5000, 1024, 165)
