@@ -240,6 +240,6 @@ def views_input(depth: jax.Array, cfg: PanoramaConfig, rng: jax.Array | None = N
 
 
 __all__ = [
-    "Stitcher", "stitch", "fail_cameras", "preprocess", "panorama_input", "forward_input", "views_input", "inverse_depth",
-    "max_pool", "pano_angles", "pano_dirs_b", "cam_azimuths", "reprojection", "wrap_angle",
+    "Stitcher", "stitch", "fail_cameras", "preprocess", "panorama_input", "forward_input", "views_input",
+    "inverse_depth", "max_pool", "pano_angles", "pano_dirs_b", "cam_azimuths", "reprojection", "wrap_angle",
 ]

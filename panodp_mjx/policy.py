@@ -387,6 +387,7 @@ def param_count(params) -> int:
 
 
 __all__ = [
-    "VARIANTS", "IMAGE_INPUTS", "STATE_DIM", "PolicyConfig", "policy_config", "default_image_input", "DPD_LAYOUTS", "PanoPolicy", "Encoder", "GRUCell", "init_params",
-    "initial_carry", "apply", "features", "reset_carry", "param_count",
+    "VARIANTS", "IMAGE_INPUTS", "DPD_LAYOUTS", "STATE_DIM", "PolicyConfig", "policy_config", "default_image_input",
+    "PanoPolicy", "Encoder", "GRUCell", "init_params", "initial_carry", "apply", "features", "reset_carry",
+    "param_count",
 ]
