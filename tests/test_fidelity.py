@@ -1,4 +1,4 @@
-"""Fidelity to the paper (docs/_fidelity_draft.md): concat_mlp's per-camera input, the DPD-dagger layouts, the
+"""Fidelity to the paper (docs/TRAINING.md "Fidelity to the paper"): concat_mlp's per-camera input, the DPD-dagger layouts, the
 Table-I definitions and the 5 000-iteration configs of the five variants."""
 
 import json

@@ -1,7 +1,7 @@
 """Candidate definitions of the paper's Table-I Jerk / Snap / Acc. / G.Aff. on a dumped rollout (table_rollout.py).
 
 python bench/fidelity/table_candidates.py ROLLOUT.npz
-Prints each candidate's value over the active drones (docs/_fidelity_draft.md compares them with the paper's row).
+Prints each candidate's value over the active drones (docs/TRAINING.md "Fidelity to the paper" compares them with the paper's row).
 """
 import sys
 
