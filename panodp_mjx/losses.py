@@ -200,7 +200,7 @@ def total_loss(inp: LossInputs, cfg: LossConfig, dt: float) -> Tuple[jax.Array, 
 
 
 # The paper's Table-I columns Jerk, Snap, Acc. and G.Aff. are the four diagnostics the DPD reference training logs
-# (loss_d_jerk, loss_d_snap, loss_d_acc, loss_ground_affinity); docs/_fidelity_draft.md gives the evidence. Jerk and
+# (loss_d_jerk, loss_d_snap, loss_d_acc, loss_ground_affinity); docs/TRAINING.md ("Fidelity to the paper") gives the evidence. Jerk and
 # Acc. are our loss terms l_jrk and l_acc (logged as l_jrk / l_acc); Snap and G.Aff. are `snap_dir` and `g_aff_ref`.
 GRAVITY_MPS2 = 9.81
 

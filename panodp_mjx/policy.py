@@ -17,7 +17,7 @@ Variants (`PolicyConfig.variant`):
 `PolicyConfig.image_input` names what the image is: "panorama" (stitched, pooled), "views" (the pooled camera
 images stacked along rows: camera k is rows [k h, (k + 1) h)) or "forward" (dpd's pooled forward image). The env
 builds it (`env.Env.create(views=...)`); exports record it (an export without the field is a panorama policy).
-Parameter counts (`param_count(init_params(policy_config(v), key))`) are in docs/_fidelity_draft.md.
+Parameter counts (`param_count(init_params(policy_config(v), key))`) are in docs/TRAINING.md ("Fidelity to the paper").
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ _DPD_CNN = dict(conv_kernels=((2, 2), (3, 3), (3, 3)), conv_strides=((2, 2), (1,
                 conv_pad_h=(0, 0, 0), conv_pad_w=(0, 0, 0))
 # DPD-dagger with PanoDP's strides and padding (zero azimuth fill: the forward image does not wrap); only the first
 # kernel differs ((4, 2) instead of (4, 4)): 12 x 16 -> 3 x 9 -> 3 x 5 -> 1 x 3, 384 features, 391 744 parameters
-# (PanoDP 514 880). Opt-in (`policy_config("dpd", dpd_layout="pano_strides")`); docs/_fidelity_draft.md says why
+# (PanoDP 514 880). Opt-in (`policy_config("dpd", dpd_layout="pano_strides")`); docs/TRAINING.md ("Fidelity to the paper") says why
 # the DPD reference layout stays the default.
 _DPD_PANO_STRIDES_CNN = dict(conv_kernels=((4, 2), (3, 3), (3, 3)), conv_strides=_PANO_CNN["conv_strides"],
                              conv_pad_h=_PANO_CNN["conv_pad_h"], conv_pad_w=_PANO_CNN["conv_pad_w"])
