@@ -1,4 +1,4 @@
-"""Evaluation throughput: the maps of one configuration one by one vs as one vmapped batch (eval.episode).
+"""Evaluation throughput: the maps of one configuration one by one vs as one vmapped batch (panodp_mjx.studies.episode).
 
     python bench/bench_eval_batch.py --controller panodp --agents 64 --maps 3 --episode-s 8.5 --repeats 2
 
@@ -15,7 +15,7 @@ import time
 
 import jax
 
-from eval import episode
+from panodp_mjx.studies import episode
 from panodp_mjx.config import EvalConfig
 
 

@@ -14,7 +14,7 @@ import jax
 
 from panodp_mjx import jsonio, sensing, training
 from panodp_mjx.config import SENSOR_BACKENDS
-from train import trainer
+from panodp_mjx.learn import trainer
 
 
 PARTS = ("sensing", "stitch", "policy", "physics", "clearance", "losses", "optimizer")  # named scopes (training.py)

@@ -69,7 +69,7 @@ task_render() {
   true
 }
 
-# stress: the stress sweep (eval/stress.py), one process per method in parallel on one GPU, resumed from
+# stress: the stress sweep (panodp_mjx/studies/stress.py), one process per method in parallel on one GPU, resumed from
 # eval/results/stress (copied in first), results -> $OUT/stress.
 #   T=500 [RENDER=1] [GPU_POLICIES=1] [METHODS=dcbf,apf,...] [CONFIGS=N512_rho1_vrand,...] bash bench/gpu.sh stress
 # T: time box per process, s (default 480). RENDER=1 runs the `render` task first. GPU_POLICIES=1 evaluates the
@@ -85,19 +85,19 @@ task_stress() {
   t0=$(date +%s); ls $D/runs/*.json 2>/dev/null | wc -l > $O/stress_runs_before.txt
   n=$(echo $M | tr ',' '\n' | wc -l)
   for k in $(seq 0 $((n - 1))); do
-    timeout -s INT ${T:-480} python3 -m eval.stress stress --out $D --methods $M --shard $k/$n --quiet \
+    timeout -s INT ${T:-480} python3 -m panodp_mjx.studies.bench stress --out $D --methods $M --shard $k/$n --quiet \
       ${CONFIGS:+--configs $CONFIGS} > $O/stress_shard$k.log 2>&1 &
   done
   wait
   echo "sweep wall $(( $(date +%s) - t0 )) s for methods $M, ${CONFIGS:-all} configs," \
     "$(cat $O/stress_runs_before.txt) run files before, $(ls $D/runs/*.json | wc -l) after" \
     "($(nvidia-smi --query-gpu=name --format=csv,noheader), $(date -u +%F))" | tee -a $D/sweep_wall.txt
-  python3 -m eval.stress stress --out $D --methods $M --tables-only 2>&1 | grep -v -i warp | tail -3
+  python3 -m panodp_mjx.studies.bench stress --out $D --methods $M --tables-only 2>&1 | grep -v -i warp | tail -3
   [ "$D" = "$O/stress" ] || cp -r $D/. $O/stress/
   grep -h "SR\|FAILED" $O/stress_shard*.log | grep -v -i warp | tail -40
 }
 
-# occlusion: the paper-sized camera-failure / veer study (eval/occlusion.py: SEEDS x DRONES, default 10 x 1024,
+# occlusion: the paper-sized camera-failure / veer study (panodp_mjx/studies/occlusion.py: SEEDS x DRONES, default 10 x 1024,
 # T = 165), one process per method on one GPU, resumable (run files present are skipped), results -> $OUT/occlusion.
 #   T=480 METHODS=panodp,dpd,orca,dcbf,hilcbf,goal GPU_POLICIES=1 bash bench/gpu.sh occlusion
 # GPU_POLICIES=1 uses the policies the `train` task left on this warm machine (else the shipped ones).
@@ -108,11 +108,11 @@ task_occlusion() {
   study="--seeds ${SEEDS:-10} --drones ${DRONES:-1024} --horizon 165 --out $O/occlusion --quiet"
   t0=$(date +%s)
   for m in $(echo $M | tr ',' ' '); do
-    timeout -s INT ${T:-480} python3 -m eval.stress occlusion --methods $m $study > $O/occlusion_$m.log 2>&1 &
+    timeout -s INT ${T:-480} python3 -m panodp_mjx.studies.bench occlusion --methods $m $study > $O/occlusion_$m.log 2>&1 &
   done
   wait
   # the per-method processes each wrote the summary of their own method; one pass over the run files rewrites it
-  python3 -m eval.stress occlusion --tables-only --methods $M $study > $O/occlusion_summary.log 2>&1
+  python3 -m panodp_mjx.studies.bench occlusion --tables-only --methods $M $study > $O/occlusion_summary.log 2>&1
   echo "occlusion wall $(( $(date +%s) - t0 )) s ($(nvidia-smi --query-gpu=name --format=csv,noheader)," \
     "$(date -u +%F))" | tee $O/occlusion_wall.txt
   grep -v -i warp $O/occlusion_summary.log | tail -30

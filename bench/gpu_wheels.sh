@@ -4,7 +4,7 @@
 # headless; jax is the GPU image's own). ~26 MB.
 # orbax-checkpoint + tensorstore (22 MB) are needed by training (checkpoints); left out because nothing we run
 # imports them and the carry limit is 64 MiB with the tree: uvloop (optional in orbax), pyopengl (rendering runs on
-# the local machine, eval/render.py --trajectory).
+# the local machine, panodp_mjx/studies/render.py --trajectory).
 set -e
 P=""; for n in 17 24 27 28 31 34 35; do P="$P --platform manylinux_2_${n}_x86_64"; done
 python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp $P \

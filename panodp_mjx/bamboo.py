@@ -1,8 +1,8 @@
 """Bamboo-forest OOD layout: dense thin leaning stalks (capsules) with optional box leaves, and its wind field.
 
 The paper's qualitative out-of-distribution test (Fig. demo_bamboo): a policy trained among spheres crosses a forest
-of thin structures under stochastic wind. Registered as layout 'bamboo' in `scene.SCENE_LAYOUTS`, so
-`panodp eval --layout bamboo` and `panodp render --layout bamboo` build it with `scene.make_scene`.
+of thin structures under stochastic wind. Registered as layout 'bamboo' in `layouts.SCENE_LAYOUTS`, so
+`panodp eval --layout bamboo` and `panodp render --layout bamboo` build it with `layouts.make_scene`.
 
 Layout (world frame, z up, m; config `SceneConfig` + `SceneConfig.bamboo` = `BambooConfig`), before the scene
 rotation by SceneConfig.yaw_rad about the arena centre:

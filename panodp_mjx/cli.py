@@ -136,11 +136,11 @@ def check_outputs(a) -> None:
 
 
 def cmd_scene(a) -> int:
-    from panodp_mjx import scene
+    from panodp_mjx import layouts, scene
     from panodp_mjx.config import SceneConfig
     cfg = SceneConfig(layout=a.layout, n_agents=a.agents, density=a.density, seed=a.seed, dynamic_fraction=a.dynamic,
                       yaw_rad=a.yaw)
-    world = scene.make_scene(cfg, obstacles_xml=a.obstacles)
+    world = layouts.make_scene(cfg, obstacles_xml=a.obstacles)
     scene.write_scene(world, a.out)
     info = world.info
     print(f"wrote {a.out}: {info.n_drones} drones, {len(info.obstacle_geom)} obstacles")
@@ -173,14 +173,14 @@ def controller_kwargs(a) -> dict:
 
 
 def _add_protocol_arg(s) -> None:
-    from eval.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES
+    from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES
     s.add_argument("--protocol", default=None, choices=PROTOCOL_NAMES,
                    help=f"stress-test protocol, docs/STRESS-BENCHMARK.md (default {DEFAULT_PROTOCOL})")
 
 
 def cmd_eval(a) -> int:
-    from eval import episode
-    from eval.protocol import get_protocol
+    from panodp_mjx.studies import episode
+    from panodp_mjx.studies.protocol import get_protocol
     kwargs = controller_kwargs(a)
     protocol = get_protocol(getattr(a, "protocol", None))
     ev = protocol.eval_config(episode_s=a.episode_s)
@@ -203,19 +203,19 @@ def cmd_eval(a) -> int:
 
 def cmd_train(a) -> int:
     if a.algo == "ppo":
-        from train import ppo
+        from panodp_mjx.learn import ppo
         return ppo.main(a)
-    from train import trainer
+    from panodp_mjx.learn import trainer
     return trainer.main(a)
 
 
 def cmd_bench(a) -> int:
-    from eval import stress
-    return stress.main(a)
+    from panodp_mjx.studies import bench  # dispatches to studies.stress or studies.occlusion
+    return bench.main(a)
 
 
 def cmd_render(a) -> int:
-    from eval import render
+    from panodp_mjx.studies import render
     return render.main(a, controller_kwargs(a))
 
 

@@ -123,7 +123,7 @@ def shareable_model(mx: mjx.Model) -> mjx.Model:
     MJX keeps `names` and `geom_rbound_hfield` as static NumPy data, so two maps that differ only in obstacle
     positions would otherwise compile twice. Rollouts read neither (names are looked up on the host MjModel; there
     are no height fields), so they are blanked and jit reuses one compile across such maps (see
-    eval.episode.RolloutCache).
+    panodp_mjx.studies.episode.RolloutCache).
     """
     impl = mx._impl
     if hasattr(impl, "geom_rbound_hfield"):

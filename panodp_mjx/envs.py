@@ -34,7 +34,7 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
-from panodp_mjx import dynamics, env as env_lib, losses, observation, policy, scene, training
+from panodp_mjx import dynamics, env as env_lib, layouts, losses, observation, policy, scene, training
 from panodp_mjx.config import (DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig, _check,
                                from_dict, to_dict)
 from panodp_mjx.errors import ConfigError, InputError
@@ -142,7 +142,7 @@ class TrainWorldsConfig:
 
 
 def _ring_radius(start_w: np.ndarray) -> float:
-    """Mean horizontal distance of the starts from their centroid (m), as eval.episode.ring_radius."""
+    """Mean horizontal distance of the starts from their centroid (m), as panodp_mjx.studies.episode.ring_radius."""
     return float(np.mean(np.linalg.norm(start_w[:, :2] - start_w[:, :2].mean(0), axis=-1)))
 
 
@@ -305,7 +305,7 @@ def make(name: str, **config) -> PanoDPEnv:
         raise ConfigError(f"envs.make: unknown env {name!r}; names: {list(ENV_NAMES)}")
     if name == "circle_swap":
         cfg = from_dict(CircleSwapConfig, _overrides(CircleSwapConfig, config), where="envs.make('circle_swap')")
-        world = scene.make_scene(cfg.scene, cfg.dyn)
+        world = layouts.make_scene(cfg.scene, cfg.dyn)
         sim = env_lib.Env.create(world, dyn=cfg.dyn, sensor=cfg.sensor, pano=cfg.pano, eval_cfg=cfg.eval,
                                  noise=cfg.noise)
         steps = cfg.episode_steps or max(1, math.ceil(

@@ -1,5 +1,5 @@
 """Strict JSON files: results are written atomically, without NaN / Infinity (null instead), and read with errors
-that name the file."""
+that name the file; the result-file helpers the studies share (`read_json_or_none`, `policy_digest`)."""
 
 from __future__ import annotations
 
@@ -61,3 +61,33 @@ def read_json(path: str | os.PathLike) -> Any:
         raise FileFormatError(f"{path}: cannot read ({getattr(e, 'strerror', None) or e})") from None
     except json.JSONDecodeError as e:
         raise FileFormatError(f"{path}: not valid JSON ({e})") from None
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Result files of the studies (stress, occlusion): shared here so neither study imports the other's privates.
+
+LEARNED_METHODS = ("panodp", "dpd")
+
+
+def read_json_or_none(path: str | os.PathLike) -> Any:
+    """The parsed JSON of `path`, or None if it is missing, unreadable or not JSON (a run file to redo)."""
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def policy_digest(method: str, controller_kwargs: dict | None = None) -> str | None:
+    """sha1 (12 hex) of the weights a learned method runs (its --checkpoint, else the shipped policy); None for
+    the other methods. Part of the run signature, so a new policy never reuses an old policy's run files."""
+    if method not in LEARNED_METHODS:
+        return None
+    import hashlib
+    from panodp_mjx.policy_controller import policy_dir
+    try:
+        with open(os.path.join(policy_dir(method, (controller_kwargs or {}).get("checkpoint")), "params.msgpack"),
+                  "rb") as f:
+            return hashlib.sha1(f.read()).hexdigest()[:12]
+    except OSError:
+        return None

@@ -8,12 +8,12 @@ from typing import Any
 
 import jax
 
-from panodp_mjx import checkpoint, observation, policy
+from panodp_mjx import checkpoint, observation, policy, resources
 from panodp_mjx.config import PanoramaConfig, SensorConfig, from_dict
 from panodp_mjx.controllers.base import Observation, register
 from panodp_mjx.errors import ConfigError, FileFormatError
 
-ASSETS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets", "policies")
+ASSETS = os.path.join(resources.assets_dir(), "policies")  # installed package data, or the checkout's assets/
 
 
 def shipped_policy_dir(variant: str) -> str:
@@ -59,7 +59,7 @@ def load(checkpoint_dir: str, name: str | None = None, variant: str | None = Non
     mfile = os.path.join(checkpoint_dir, checkpoint.META_FILE)
     if meta.get("algo") == "ppo":
         raise ConfigError(f"{checkpoint_dir}: a Brax PPO policy ({mfile}: algo = 'ppo', tanh-squashed scaled "
-                          "actions), not a PanoDP controller; load it with train.ppo.load_policy")
+                          "actions), not a PanoDP controller; load it with panodp_mjx.learn.ppo.load_policy")
     if variant is not None and meta.get("variant") != variant:
         other = meta.get("variant")
         hint = f"; run it with --controller {other}" if other in ("panodp", "dpd") else ""

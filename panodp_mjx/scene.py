@@ -12,7 +12,8 @@ Every world is built by `world.build_world`; this module only decides where dron
   swapping sides through a random obstacle field, one of 8 fixed swap patterns, random scene yaw).
 * User obstacles (`load_obstacles_xml`): sphere / capsule / ellipsoid / box geoms of a user MJCF file, merged
   into a generated scene.
-* `make_scene(cfg)` dispatches on cfg.layout; `write_scene` exports a world as plain MJCF.
+* `write_scene` exports a world as plain MJCF. Building the evaluation world of cfg.layout by name
+  (`make_scene`, `SCENE_LAYOUTS`) is `layouts.py`'s job: it imports this module and `bamboo.py`.
 
 Frames: world frame (z up, floor at z = 0), lengths in m, angles in rad, speeds in m/s.
 """
@@ -373,31 +374,6 @@ def circle_swap(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
     check_obstacles_clear(user, start, goal, cfg.drone_radius_m, str(obstacles_xml))
     return build_world(start, goal, obstacles + user, dyn=dyn, drone_radius=cfg.drone_radius_m, floor=True,
                        name=f"circle_swap_n{cfg.n_agents}_seed{cfg.seed}", drone_visual=drone_visual)
-
-
-def bamboo(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
-           obstacles_xml: str | os.PathLike | None = None, drone_visual: bool = False) -> World:
-    """The bamboo-forest OOD world (`panodp_mjx.bamboo.bamboo_forest`; imported lazily: it uses this module)."""
-    from panodp_mjx.bamboo import bamboo_forest
-    return bamboo_forest(cfg, dyn, obstacles_xml=obstacles_xml, drone_visual=drone_visual)
-
-
-SCENE_LAYOUTS = {"circle-swap": circle_swap, "bamboo": bamboo}  # name -> builder(cfg, dyn, obstacles_xml, drone_visual)
-
-
-def make_scene(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
-               obstacles_xml: str | os.PathLike | None = None, drone_visual: bool = False) -> World:
-    """Builds the evaluation world of cfg.layout (see SCENE_LAYOUTS).
-
-    Raises:
-      SceneError: a layout without a world builder ('train' worlds come from `train_template` +
-        `sample_train_worlds`).
-    """
-    if cfg.layout not in SCENE_LAYOUTS:
-        hint = "; training worlds are built by train_template + sample_train_worlds" if cfg.layout == "train" else ""
-        raise SceneError(f"SceneConfig.layout: no scene builder for {cfg.layout!r}; available: "
-                         f"{', '.join(sorted(SCENE_LAYOUTS))}{hint}")
-    return SCENE_LAYOUTS[cfg.layout](cfg, dyn, obstacles_xml=obstacles_xml, drone_visual=drone_visual)
 
 
 def episode_length_s(radius_m: float, ev: EvalConfig = EvalConfig(), dyn: DynamicsConfig = DynamicsConfig()) -> float:

@@ -1,10 +1,10 @@
-"""eval.agree: cell-by-cell comparison of two stress result directories, on hand-made run files."""
+"""panodp_mjx.studies.agree: cell-by-cell comparison of two stress result directories, on hand-made run files."""
 
 import json
 
 import pytest
 
-from eval import agree, stress
+from panodp_mjx.studies import agree, stress
 
 
 def _run(d, method, key, sr_maps, cr=0.1):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import bamboo, dynamics, panorama, raycast, scene, wind
+from panodp_mjx import bamboo, dynamics, layouts, panorama, raycast, scene, wind
 from panodp_mjx.config import BambooConfig, DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig, WindConfig
 from panodp_mjx.world import Obstacle, build_world, info_from_model
 
@@ -31,15 +31,15 @@ def obstacle_table(world):
 
 
 def test_same_seed_same_forest_other_seed_other_forest():
-    a, b, c = (obstacle_table(scene.make_scene(small_cfg(seed=s))) for s in (1, 1, 2))
+    a, b, c = (obstacle_table(layouts.make_scene(small_cfg(seed=s))) for s in (1, 1, 2))
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x, y)
     assert not (a[1].shape == c[1].shape and np.allclose(a[1], c[1]))
 
 
 def test_leaf_settings_never_move_stalks():
-    with_leaves = scene.make_scene(small_cfg())
-    bare = scene.make_scene(small_cfg(bamboo=BambooConfig(**{**SMALL.__dict__, "leaves_per_stalk": 0})))
+    with_leaves = layouts.make_scene(small_cfg())
+    bare = layouts.make_scene(small_cfg(bamboo=BambooConfig(**{**SMALL.__dict__, "leaves_per_stalk": 0})))
     t1, p1, s1, _ = obstacle_table(with_leaves)
     t0, p0, s0, _ = obstacle_table(bare)
     caps = t1 == mujoco.mjtGeom.mjGEOM_CAPSULE
@@ -50,7 +50,7 @@ def test_leaf_settings_never_move_stalks():
 
 def test_exported_forest_is_valid_mjcf_with_raycastable_geoms_only(tmp_path):
     cfg = small_cfg(yaw_rad=0.4)
-    world = scene.make_scene(cfg)
+    world = layouts.make_scene(cfg)
     path = scene.write_scene(world, tmp_path / "bamboo.xml")
     model = mujoco.MjModel.from_xml_path(str(path))  # plain MuJoCo loads it
     info = info_from_model(model)
@@ -92,11 +92,11 @@ def test_swap_pattern_sides_goals_and_stalk_count():
 
 def test_circle_pattern_and_scene_dispatch():
     cfg = small_cfg(bamboo=BambooConfig(**{**SMALL.__dict__, "pattern": "circle"}), n_agents=6)
-    world = scene.make_scene(cfg)
+    world = layouts.make_scene(cfg)
     r = scene.ring_radius(6, cfg)
     np.testing.assert_allclose(np.linalg.norm(world.info.start_w[:, :2], axis=1), r, atol=1e-3)
     np.testing.assert_allclose(world.info.goal_w[:, :2], -world.info.start_w[:, :2], atol=1e-3)
-    assert "bamboo" in scene.SCENE_LAYOUTS
+    assert "bamboo" in layouts.SCENE_LAYOUTS
 
 
 def test_make_gust_box_and_seed():

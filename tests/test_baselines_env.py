@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from eval import episode
+from panodp_mjx.studies import episode
 from panodp_mjx.config import DynamicsConfig, EvalConfig
 from panodp_mjx.controllers import make
 from panodp_mjx.world import Obstacle, build_world

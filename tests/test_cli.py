@@ -36,7 +36,7 @@ def test_bad_stitch_mode_is_refused_by_the_parser(capsys):
 
 def test_train_seed_sets_new_runs_and_is_refused_on_resume_with_another(tmp_path):
     from panodp_mjx.errors import ConfigError
-    from train import trainer
+    from panodp_mjx.learn import trainer
     args = cli.build_parser().parse_args(["train", "--config", "panodp_cpu", "--seed", "3"])
     assert args.seed == 3 and trainer.load_config(args.config, {"seed": args.seed}).seed == 3
     trainer._write_yaml(trainer.load_config("panodp_cpu", {"seed": 3}), str(tmp_path / trainer.CONFIG_FILE))
@@ -47,7 +47,7 @@ def test_train_seed_sets_new_runs_and_is_refused_on_resume_with_another(tmp_path
 
 def test_train_resume_reads_the_run_config_without_config_and_a_new_run_needs_one(tmp_path):
     from panodp_mjx.errors import ConfigError
-    from train import trainer
+    from panodp_mjx.learn import trainer
     parse = cli.build_parser().parse_args
     with pytest.raises(ConfigError, match="--config NAME_OR_PATH is required for a new run"):
         trainer.main(parse(["train", "--out", str(tmp_path / "new")]))
@@ -78,7 +78,7 @@ def test_start_up_prints_no_warp_probe_noise():
 def test_train_set_overrides_nested_fields_and_refuses_unknown_keys_by_name():
     from panodp_mjx.config import parse_overrides
     from panodp_mjx.errors import ConfigError
-    from train import trainer
+    from panodp_mjx.learn import trainer
     args = cli.build_parser().parse_args(["train", "--config", "panodp_cpu", "--set", "grad_decay_per_second=false",
                                           "--set", "dyn.n_substeps=2", "--set", "lr=5e-4"])
     over = parse_overrides(args.set)
@@ -97,7 +97,7 @@ def test_train_set_overrides_nested_fields_and_refuses_unknown_keys_by_name():
 
 def test_train_set_is_refused_on_resume(tmp_path):
     from panodp_mjx.errors import ConfigError
-    from train import trainer
+    from panodp_mjx.learn import trainer
     trainer._write_yaml(trainer.load_config("panodp_cpu"), str(tmp_path / trainer.CONFIG_FILE))
     args = cli.build_parser().parse_args(["train", "--resume", str(tmp_path), "--set", "lr=1e-4"])
     with pytest.raises(ConfigError, match="--set applies to a new run"):

@@ -4,8 +4,8 @@ import dataclasses
 
 import numpy as np
 
-from eval import episode
-from panodp_mjx import scene
+from panodp_mjx.studies import episode
+from panodp_mjx import layouts
 from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig
 from panodp_mjx.controllers.goal import GoalController
 
@@ -25,7 +25,7 @@ class CountingGoal(GoalController):
 
 
 def _world(seed, n=6, density=1.0):
-    return scene.make_scene(SceneConfig(n_agents=n, density=density, seed=seed), DYN)
+    return layouts.make_scene(SceneConfig(n_agents=n, density=density, seed=seed), DYN)
 
 
 def test_maps_of_one_configuration_share_one_compile_and_match_uncached_runs():

@@ -16,8 +16,8 @@ from panodp_mjx import checkpoint, dynamics, env as env_lib, inference, losses a
 from panodp_mjx import policy_controller
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SensorConfig, to_dict
 from panodp_mjx.world import Obstacle, build_world
-from eval import episode
-from train import summarize, trainer
+from panodp_mjx.studies import episode
+from panodp_mjx.learn import summarize, trainer
 
 SMALL_SENSOR = SensorConfig(width=16, height=16, max_candidates=16)
 SMALL_PANO = PanoramaConfig(height=24, width=64, pool=(2, 2))

@@ -9,7 +9,7 @@ import pytest
 from panodp_mjx import cli, jsonio, scene
 from panodp_mjx.config import MAX_AGENTS, EvalConfig, PanoramaConfig, SceneConfig, from_dict
 from panodp_mjx.errors import ConfigError, SceneError
-from train import trainer
+from panodp_mjx.learn import trainer
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -13,7 +13,7 @@ import pytest
 
 from panodp_mjx import policy, policy_controller
 from panodp_mjx.errors import ConfigError, RunDirError
-from train import ppo, tb_log, trainer
+from panodp_mjx.learn import ppo, tb_log, trainer
 
 pytest.importorskip("brax", reason="brax not installed (pip install 'panodp-mjx[rl]')")
 

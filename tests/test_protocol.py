@@ -1,4 +1,4 @@
-"""Stress-test protocols (eval/protocol.py): parameters, episode rule, signatures, bad input (CPU, < 5 s)."""
+"""Stress-test protocols (panodp_mjx/studies/protocol.py): parameters, episode rule, signatures, bad input (CPU, < 5 s)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from eval import protocol as proto_lib, stress
+from panodp_mjx.studies import bench, protocol as proto_lib, stress
 from panodp_mjx import scene
 from panodp_mjx.cli import build_parser
 from panodp_mjx.config import ConfigError, DynamicsConfig, EvalConfig, SceneConfig
@@ -50,7 +50,7 @@ def test_unknown_protocol_is_a_clear_error(capsys):
         err = capsys.readouterr().err
         assert "--protocol" in err and "'v1'" in err and "'paper'" in err
     with pytest.raises(SystemExit):
-        stress.build_parser().parse_args(["stress", "--protocol", "bogus"])
+        bench.build_parser().parse_args(["stress", "--protocol", "bogus"])
     assert stress.stress_main(argparse.Namespace(protocol="bogus", quick=True)) == 2
     assert "unknown protocol 'bogus'" in capsys.readouterr().err
 
@@ -97,7 +97,7 @@ def test_tables_and_out_dirs_keep_protocols_apart(tmp_path):
 
 
 def test_eval_table_prints_success_with_arrival():
-    from eval import episode
+    from panodp_mjx.studies import episode
     row = {"sr": 0.9, "cr": 0.1, "mfct": 5.0, "arrival": 0.5, "arrival_safe": 0.45, "speed": 1.0, "wall_s": 2.0}
     old = {k: v for k, v in row.items() if k != "arrival_safe"}  # a result from before the metric existed
     text = episode.format_table({"maps": [row, old], "mean": row, "std": {k: 0.0 for k in row}})

@@ -1,4 +1,4 @@
-"""`panodp render` (eval/render.py): overlays on synthetic trajectories, attitude replay, frame timing, and a tiny
+"""`panodp render` (panodp_mjx/studies/render.py): overlays on synthetic trajectories, attitude replay, frame timing, and a tiny
 end-to-end offscreen render that must decode back (skipped when no OpenGL backend works)."""
 
 import os
@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from eval import render
+from panodp_mjx.studies import render
 from panodp_mjx.config import DynamicsConfig
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -147,11 +147,11 @@ def test_small_render_decodes_back(tmp_path):
 
 
 def test_saved_trajectory_round_trip_and_mismatch(tmp_path):
-    from eval import episode
-    from panodp_mjx import scene
+    from panodp_mjx.studies import episode
+    from panodp_mjx import layouts
     from panodp_mjx.config import EvalConfig, SceneConfig
     from panodp_mjx.controllers import make
-    world = scene.make_scene(SceneConfig(n_agents=3, density=0.3, seed=0))
+    world = layouts.make_scene(SceneConfig(n_agents=3, density=0.3, seed=0))
     res = episode.run_episode(world, make("goal"), seed=0, ev=EvalConfig(episode_s=0.4), record=True,
                               progress=False)
     meta = {"agents": 3, "seed": 0, "controller": "goal"}

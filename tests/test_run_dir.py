@@ -7,7 +7,7 @@ import pytest
 
 from panodp_mjx import checkpoint, cli
 from panodp_mjx.errors import ConfigError, RunDirError
-from train import trainer
+from panodp_mjx.learn import trainer
 
 
 def _main(*argv):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import scene
+from panodp_mjx import layouts, scene
 from panodp_mjx.config import EvalConfig, SceneConfig
 from panodp_mjx.errors import ConfigError, SceneError
 from panodp_mjx.world import info_from_model
@@ -257,10 +257,10 @@ def test_overlapping_starts_are_refused():
 
 
 def test_make_scene_dispatches_by_layout():
-    world = scene.make_scene(scene_cfg())
+    world = layouts.make_scene(scene_cfg())
     assert world.info.n_drones == 16
     with pytest.raises(SceneError, match=r"SceneConfig.layout: no scene builder for 'train'.*train_template"):
-        scene.make_scene(SceneConfig(layout="train"))
+        layouts.make_scene(SceneConfig(layout="train"))
 
 
 def test_impossible_density_is_refused():

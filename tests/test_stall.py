@@ -1,10 +1,10 @@
-"""eval.stall: the end-of-episode summary of unfinished drones, on a hand-made trajectory file."""
+"""panodp_mjx.studies.stall: the end-of-episode summary of unfinished drones, on a hand-made trajectory file."""
 
 import json
 
 import numpy as np
 
-from eval import stall
+from panodp_mjx.studies import stall
 
 
 def _trajectory(path):

@@ -9,7 +9,7 @@ import os
 import numpy as np
 import pytest
 
-from eval import occlusion, stress, tables
+from panodp_mjx.studies import bench, occlusion, stress, tables
 from panodp_mjx.config import EvalConfig, SceneConfig, SensorConfig
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -189,7 +189,7 @@ def test_bench_dispatch(monkeypatch):
     called = {}
     monkeypatch.setattr(occlusion, "main", lambda a: called.setdefault("occ", a) and 7)
     ns = argparse.Namespace(which="occlusion", quick=True, out="eval/results", methods=None)
-    assert stress.main(ns) == 7 and called["occ"] is ns
+    assert bench.main(ns) == 7 and called["occ"] is ns
     assert stress.out_dir_for(ns, "occlusion") == os.path.join("eval/results", "occlusion_quick")
     with pytest.raises(ValueError):
         stress.parse_methods("goal,bogus", ())
@@ -343,7 +343,7 @@ def test_occlusion_reruns_a_learned_method_when_its_weights_change(tmp_path, mon
 
 
 def test_an_interrupted_cpu_run_keeps_its_finished_maps(tmp_path, monkeypatch):
-    from eval import episode
+    from panodp_mjx.studies import episode
     cfg = stress.RunConfig(8, 0.5, None)
     ev = EvalConfig(episode_s=0.5)
     real, calls = episode.evaluate, []

@@ -12,7 +12,7 @@ import pytest
 
 from panodp_mjx import checkpoint, policy, training
 from panodp_mjx.errors import ConfigError, FileFormatError, RunDirError
-from train import trainer
+from panodp_mjx.learn import trainer
 
 
 EVAL_KEYS = [jax.random.PRNGKey(100 + i) for i in range(4)]
@@ -29,7 +29,7 @@ KILL_AT = 13
 _KILLED = textwrap.dedent("""
     import dataclasses, os, signal, sys
     from panodp_mjx import training
-    from train import trainer
+    from panodp_mjx.learn import trainer
     tc = trainer.load_config("tiny")
     tr = training.make_trainer(tc)
     step = tr.step
@@ -213,7 +213,7 @@ def test_warm_start_from_exported_policy(tiny_run, tmp_path):
 
 
 def test_summary_row_is_the_tail_mean_of_the_log(tiny_run):
-    from train import summarize
+    from panodp_mjx.learn import summarize
     _, run_dir, _, _, _ = tiny_run
     rows = trainer.read_log(run_dir)
     m = summarize.tail_means(rows, last=5)
@@ -252,7 +252,7 @@ _TWO_DEVICE = textwrap.dedent("""
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
     import jax, numpy as np
     jax.config.update("jax_disable_most_optimizations", True)  # compile time dominates; both runs use the flag
-    from train import trainer
+    from panodp_mjx.learn import trainer
     from panodp_mjx import training
     tc = trainer.load_config("tiny", {"batch_drones": 16, "horizon": 4})
     out = {}
@@ -312,7 +312,7 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
 
 def test_tensorboard_events_beside_the_log(tiny_run, tmp_path):
     """The tiny run's folder holds TensorBoard events with every logged scalar, the learning rate and a panorama."""
-    from train import tb_log
+    from panodp_mjx.learn import tb_log
     tc, run_dir, _, _, tr = tiny_run
     rows = trainer.read_log(run_dir)
     scalars, images = tb_log.read_events(run_dir)

@@ -28,8 +28,8 @@ def main(argv=None):
     p.add_argument("--allow-reported", action="store_true", help="allow seeds 0-2 (the final report only)")
     p.add_argument("--json", default=None)
     a = p.parse_args(argv)
-    from eval import episode
-    from eval.protocol import get_protocol
+    from panodp_mjx.studies import episode
+    from panodp_mjx.studies.protocol import get_protocol
     seeds = [int(s) for s in a.seeds.split(",")]
     if not a.allow_reported and any(s < 100 for s in seeds):
         sys.exit("calibrate: development seeds are >= 100 (0, 1, 2 are the reported maps)")

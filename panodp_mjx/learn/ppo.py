@@ -35,11 +35,11 @@ import jax.numpy as jnp
 import numpy as np
 from flax import linen as nn
 
-from panodp_mjx import checkpoint, envs, jsonio, policy
+from panodp_mjx import checkpoint, envs, jsonio, policy, resources
 from panodp_mjx.config import _check, from_dict, load_yaml, to_dict
 from panodp_mjx.errors import ConfigError
 
-CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "configs")
+CONFIG_DIR = resources.config_dir()  # train/configs (installed: package data panodp_mjx/configs)
 LOG_FILE = "log.jsonl"
 CONFIG_FILE = "config.yaml"
 POLICY_DIR = "policy"
@@ -180,7 +180,7 @@ class PPOConfig:
 
 def available_configs() -> list[str]:
     """Names of the PPO configs in train/configs (the files with `algo: ppo`)."""
-    from train import trainer
+    from panodp_mjx.learn import trainer
     return sorted(n for n in (f[:-5] for f in os.listdir(CONFIG_DIR) if f.endswith(".yaml"))
                   if trainer.config_algo(os.path.join(CONFIG_DIR, f"{n}.yaml")) == "ppo")
 
@@ -190,7 +190,7 @@ def load_config(name_or_path: str, overrides: dict | None = None) -> PPOConfig:
     path = name_or_path if os.path.isfile(name_or_path) else os.path.join(CONFIG_DIR, f"{name_or_path}.yaml")
     if not os.path.isfile(path):
         raise ConfigError(f"{name_or_path}: no such config file or name; PPO configs: {available_configs()}")
-    from train import trainer
+    from panodp_mjx.learn import trainer
     if trainer.config_algo(path) != "ppo":
         raise ConfigError(f"{name_or_path}: not a PPO config (no `algo: ppo`; a BPTT config runs with --algo bptt); "
                           f"PPO configs: {available_configs()}")
@@ -421,11 +421,11 @@ def run(pc: PPOConfig, run_dir: str, tensorboard: bool = True, progress: bool = 
     "brax_params": Brax's inference factory and parameters (of the last evaluation).
     """
     ppo_train = require_brax()
-    from train import trainer
+    from panodp_mjx.learn import trainer
     trainer.prepare_run_dir(run_dir, resume=False, overwrite=overwrite)  # the BPTT run-folder rules
     writer = None
     if tensorboard:
-        from train import tb_log
+        from panodp_mjx.learn import tb_log
         writer = tb_log.require_writer()(run_dir, flush_secs=30)
     os.makedirs(run_dir, exist_ok=True)
     _write_yaml(pc, os.path.join(run_dir, CONFIG_FILE))
@@ -452,7 +452,7 @@ def run(pc: PPOConfig, run_dir: str, tensorboard: bool = True, progress: bool = 
         logf.write(jsonio.dumps(row) + "\n")
         logf.flush()
         if writer is not None:
-            from train import tb_log
+            from panodp_mjx.learn import tb_log
             for key, value in row.items():
                 name = tb_log.tag(key) if key != "env_steps" else None
                 if name is not None and isinstance(value, (int, float)):

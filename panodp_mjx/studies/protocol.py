@@ -7,7 +7,7 @@
   policies' margin input), and hazards near the starts (smaller clear discs), fitted on development maps
   (seeds >= 100) with APF-CPP and DWA unchanged (docs/protocol/calibrate.py).
 
-    from eval.protocol import get_protocol
+    from panodp_mjx.studies.protocol import get_protocol
     p = get_protocol("paper")
     ev = p.eval_config(speed_mps=None)        # EvalConfig with the protocol's margin and episode rule
     scene_kw = p.scene_overrides()            # SceneConfig fields (clear discs, rho_obs unit, ring)

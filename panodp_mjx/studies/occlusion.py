@@ -1,7 +1,7 @@
 """Single-camera failure study and head-on veer direction (paper Sec. IV "Robustness to Single-Camera Failure").
 
     panodp bench occlusion [--quick] [--out DIR] [--methods panodp]
-    python -m eval.stress occlusion [--quick] [--seeds S] [--drones N] [--horizon T] [--world-batch B] ...
+    python -m panodp_mjx.studies.bench occlusion [--quick] [--seeds S] [--drones N] [--horizon T] [--world-batch B] ...
 
 Scene (our choice; the paper only says "10 seeds x 1024 drones, T = 165", "obstacles uniformly sampled across the
 arena" and "eight start-goal pairs mirror-symmetric about the longitudinal axis"): the **training-world
@@ -253,7 +253,7 @@ def make_batch_runner(controller, template, cfg: OcclusionConfig, failed_cams: t
     """A jitted f(base_mx, tws (B worlds), keys (B,)) -> per-world results (violated, arrived, active[, traj])."""
     import jax
     from panodp_mjx import dynamics, env as env_lib, scene
-    from eval.episode import controller_sensor, controller_views
+    from panodp_mjx.studies.episode import controller_sensor, controller_views
     pano = getattr(controller, "pano", None)
     kw = {"pano": pano} if pano is not None else {}
     env = env_lib.Env.create(template, dyn=cfg.dyn, sensor=controller_sensor(controller), eval_cfg=cfg.ev,
@@ -334,7 +334,7 @@ def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionConfi
 
 
 def _signature(cfg: OcclusionConfig, veer: VeerConfig, policy: str | None = None) -> dict:
-    """What must match for a run file to count (`policy`: `stress.policy_digest` of a learned method's weights)."""
+    """What must match for a run file to count (`policy`: `jsonio.policy_digest` of a learned method's weights)."""
     sig = {"n_drones": cfg.n_drones, "drones_per_world": cfg.drones_per_world, "horizon": cfg.horizon,
            "seeds": cfg.seeds, "first_seed": cfg.first_seed, "max_obstacles": cfg.max_obstacles,
            "group_size": list(cfg.scene.train_group_size), "mirror": True, "veer": dataclasses.asdict(veer)}
@@ -356,8 +356,8 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = Occlu
       controller_kwargs: {name: kwargs for controllers.make}.
     """
     from tqdm.auto import tqdm
-    from eval.episode import controller_sensor
-    from eval.stress import _read_json, _write_json, policy_digest
+    from panodp_mjx.studies.episode import controller_sensor
+    from panodp_mjx.jsonio import policy_digest, read_json_or_none as _read_json, write_json as _write_json
     from panodp_mjx.provenance import device_kind, now, today, versions
     from panodp_mjx.controllers import make
     os.makedirs(os.path.join(out_dir, "runs"), exist_ok=True)
@@ -417,7 +417,7 @@ def render_markdown(summary: dict) -> str:
     c = summary["config"]
     lines = [f"# Single-camera failure (device {summary['device']}, date {summary['date']})", "",
              f"{c['seeds']} seeds x {c['n_drones']} drones ({c['drones_per_world']} per world), T = {c['horizon']} "
-             "steps (15 Hz), training-like swap worlds (eval/occlusion.py). SR = collision-free drones, "
+             "steps (15 Hz), training-like swap worlds (panodp_mjx/studies/occlusion.py). SR = collision-free drones, "
              "mean ± 1 std over seeds; Δ = change from no failure (pp).", ""]
     for m, why in summary.get("skipped", {}).items():
         lines += [f"* `{m}` not run: {why}"]
@@ -503,7 +503,7 @@ def plot(summary: dict, path: str) -> str:
 
 def main(a) -> int:
     """`panodp bench occlusion` (a: which, quick, out, methods; optional seeds, drones, horizon, world_batch)."""
-    from eval.stress import out_dir_for, parse_methods
+    from panodp_mjx.studies.stress import out_dir_for, parse_methods
     try:
         methods = parse_methods(getattr(a, "methods", None), DEFAULT_METHODS)
     except ValueError as e:

@@ -4,10 +4,10 @@ Typical use: the same sweep run on two devices (CPU and GPU reduce float32 sums 
 hundreds of drones amplifies that into different trajectories), or before / after a code change that should not
 move the numbers:
 
-    python -m eval.agree eval/results/stress eval/results/stress_h200 [--metric sr] [--out FILE.md] [--json]
+    python -m panodp_mjx.studies.agree eval/results/stress eval/results/stress_h200 [--metric sr] [--out FILE.md] [--json]
 
 Only cells (method x configuration) present in both directories are compared; the learned methods' run files count
-only when made with the current policy (as in the tables, `eval.stress.load_results`). For each cell: the two means
+only when made with the current policy (as in the tables, `panodp_mjx.studies.stress.load_results`). For each cell: the two means
 over maps, their difference (B - A), and whether |difference| is within the larger of the two map-to-map spreads
 (population std over maps), i.e. whether the device / change moves a cell less than choosing another map does.
 """
@@ -22,7 +22,7 @@ import sys
 
 import numpy as np
 
-from eval import stress
+from panodp_mjx.studies import stress
 
 METRICS = {"sr": ("SR", 100.0, "pp"), "arrival": ("arrival", 100.0, "pp"), "cr": ("CR", 1.0, "/s"),
            "mfct": ("MFCT", 1.0, "s"), "speed": ("speed", 1.0, "m/s")}
@@ -103,7 +103,7 @@ def render_markdown(cells: list[Cell], missing: dict, dir_a: str, dir_b: str, me
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m eval.agree", description=__doc__,
+    p = argparse.ArgumentParser(prog="python -m panodp_mjx.studies.agree", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dir_a")
     p.add_argument("dir_b")
@@ -114,10 +114,10 @@ def main(argv=None) -> int:
     try:
         cells, missing = compare(a.dir_a, a.dir_b, a.metric)
     except ValueError as e:
-        print(f"python -m eval.agree: error: {e}", file=sys.stderr)
+        print(f"python -m panodp_mjx.studies.agree: error: {e}", file=sys.stderr)
         return 2
     if not cells:
-        print(f"python -m eval.agree: no cell is present in both {a.dir_a} and {a.dir_b}", file=sys.stderr)
+        print(f"python -m panodp_mjx.studies.agree: no cell is present in both {a.dir_a} and {a.dir_b}", file=sys.stderr)
         return 1
     md = render_markdown(cells, missing, a.dir_a, a.dir_b, a.metric)
     if a.out:

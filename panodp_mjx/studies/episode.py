@@ -303,11 +303,11 @@ def evaluate(
     map-step than one map at a time (N = 64, 3 maps, 2026-12-15), while on a GPU the maps share kernel launches.
     Results are the same either way. Pass `cache` to share controllers and compiles with other calls too.
 
-    `scene_overrides`: extra SceneConfig fields of every map (a protocol's geometry, `eval.protocol`).
+    `scene_overrides`: extra SceneConfig fields of every map (a protocol's geometry, `panodp_mjx.studies.protocol`).
 
     Returns {"maps": [per-map metrics], "mean": {...}, "std": {...}, "config": {...}}.
     """
-    from panodp_mjx import scene as scene_lib
+    from panodp_mjx import layouts
 
     cache = cache if cache is not None else RolloutCache()
     controller = cache.controller(controller_name, controller_kwargs)
@@ -316,7 +316,7 @@ def evaluate(
     for m in range(maps):
         cfg = SceneConfig(layout=layout, n_agents=n_agents, density=density, seed=seed + m,
                           dynamic_fraction=dynamic_fraction, **(scene_overrides or {}))
-        worlds.append(world_fn(cfg) if world_fn else scene_lib.make_scene(cfg, dyn, obstacles_xml=obstacles_xml))
+        worlds.append(world_fn(cfg) if world_fn else layouts.make_scene(cfg, dyn, obstacles_xml=obstacles_xml))
         gust = None
         if layout == "bamboo":  # the bamboo forest comes with its stochastic wind field (never seen in training)
             from panodp_mjx import bamboo

@@ -6,7 +6,7 @@ Pure functions, no I/O. A *result set* maps a method name to its per-configurati
                                              "std": {"sr": 0.01, "cr": 0.02, "mfct": 1.1},
                                              "maps": [...]}, ...}, ...}
 
-(the per-run JSON of eval/stress.py has exactly these keys). A *panel* is a title and an ordered list of columns,
+(the per-run JSON of panodp_mjx/studies/stress.py has exactly these keys). A *panel* is a title and an ordered list of columns,
 each a configuration key with its header label. Every column shows SR (%), CR (events/s) and MFCT (s) as
 ``mean ± std`` over maps (std is omitted when a cell has a single map or `show_std=False`).
 

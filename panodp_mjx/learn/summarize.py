@@ -1,6 +1,6 @@
 """Table-I tail means of training runs, as Markdown rows (docs/TRAINING.md).
 
-    python -m train.summarize RUN_DIR [RUN_DIR ...] [--last 20]
+    python -m panodp_mjx.learn.summarize RUN_DIR [RUN_DIR ...] [--last 20]
 
 Each row: run name, final iteration, wall minutes, then the mean over the last `--last` logged points of the paper's
 Table-I columns (Loss, Succ., AR, Col., L_v, L_obj, Jerk, Snap, Acc., G.Aff., Speed) from RUN_DIR/log.jsonl, with the
@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from train import trainer
+from panodp_mjx.learn import trainer
 
 COLUMNS = (("loss", "Loss", 3), ("succ", "Succ.", 3), ("ar", "AR", 3), ("col", "Col.", 3), ("l_v", "L_v", 3),
            ("l_obj", "L_obj", 3), ("l_jrk", "Jerk", 2), ("snap_dir", "Snap", 2), ("l_acc", "Acc.", 2),

@@ -2,8 +2,8 @@
 
 Pipeline (rendering never slows the simulation):
 
-1. Build the scene (`scene.make_scene` for --layout, or load --scene FILE with MuJoCo + `world.info_from_model`) and
-   run the whole episode first with `eval.episode.run_episode(record=True)` (jitted rollout chunks).
+1. Build the scene (`layouts.make_scene` for --layout, or load --scene FILE with MuJoCo + `world.info_from_model`) and
+   run the whole episode first with `panodp_mjx.studies.episode.run_episode(record=True)` (jitted rollout chunks).
 2. `Trajectory.from_steps` turns the recorded `env.StepInfo` into NumPy samples k = 0..T at t = k ctrl_dt (k = 0 is
    the initial hover) with the attitude of every drone: the drones only have slide joints in the simulation, so
    the thrust is replayed from the recorded commands through the nominal thrust lag (exactly `control_step`'s
@@ -786,8 +786,8 @@ def load_scene_world(path: str) -> World:
 
 def simulate(world: World, controller, seed: int, dyn: DynamicsConfig, ev: EvalConfig, gust=None,
              progress: bool = True):
-    """Runs the episode with eval.episode.run_episode(record=True), with the gust field if any."""
-    from eval import episode
+    """Runs the episode with panodp_mjx.studies.episode.run_episode(record=True), with the gust field if any."""
+    from panodp_mjx.studies import episode
     return episode.run_episode(world, controller, seed=seed, dyn=dyn, ev=ev, record=True, progress=progress,
                                desc=f"simulate {controller.name}", gust=gust)
 
@@ -832,7 +832,7 @@ def load_trajectory(path: str, world: World, meta: dict):
 
 def _trajectory_result(path, z, names, world: World, meta: dict):
     import json
-    from eval.episode import EpisodeResult
+    from panodp_mjx.studies.episode import EpisodeResult
     from panodp_mjx import env as env_lib
     saved = json.loads(str(z["meta"]))
     differs = {k: (saved.get(k), v) for k, v in meta.items() if saved.get(k) != v}
@@ -864,8 +864,8 @@ def main(a, controller_kwargs: dict | None = None) -> int:
     """`panodp render` (argparse namespace of cli.py's render sub-parser; `controller_kwargs` from
     cli.controller_kwargs: the checked --checkpoint / --camera-width / --stitch)."""
     import time
-    from eval.episode import controller_sensor
-    from panodp_mjx import scene as scene_lib
+    from panodp_mjx.studies.episode import controller_sensor
+    from panodp_mjx import layouts
     from panodp_mjx.controllers import make
 
     cfg = config_from_args(a)
@@ -876,7 +876,7 @@ def main(a, controller_kwargs: dict | None = None) -> int:
     else:
         scfg = SceneConfig(layout=a.layout, n_agents=a.agents, density=a.density, seed=a.seed,
                            dynamic_fraction=a.dynamic)
-        world = scene_lib.make_scene(scfg, dyn, obstacles_xml=a.obstacles)
+        world = layouts.make_scene(scfg, dyn, obstacles_xml=a.obstacles)
         if a.layout == "bamboo":
             from panodp_mjx import bamboo
             gust = bamboo.make_gust(scfg, a.seed)

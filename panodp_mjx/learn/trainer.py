@@ -14,12 +14,12 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from panodp_mjx import checkpoint, jsonio, policy, provenance, training
+from panodp_mjx import checkpoint, jsonio, policy, provenance, resources, training
 from panodp_mjx.config import from_dict, load_yaml, merge_overrides, parse_overrides, to_dict
 from panodp_mjx.errors import ConfigError, FileFormatError, RunDirError
-from train import tb_log
+from panodp_mjx.learn import tb_log
 
-CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "configs")
+CONFIG_DIR = resources.config_dir()  # train/configs (installed: package data panodp_mjx/configs)
 LOG_FILE = "log.jsonl"
 CURVE_FILE = "curves.png"
 CONFIG_FILE = "config.yaml"
@@ -29,7 +29,7 @@ TABLE_KEYS = ("loss", "succ", "ar", "col", "l_v", "l_obj", "l_jrk", "snap_dir", 
 
 
 def config_algo(path: str) -> str:
-    """A config file's training algorithm: its top-level `algo` key ("ppo" in train/ppo.py's configs), else "bptt"."""
+    """A config file's training algorithm: its top-level `algo` key ("ppo" in learn/ppo.py's configs), else "bptt"."""
     import yaml
     try:
         with open(path) as f:
@@ -40,7 +40,7 @@ def config_algo(path: str) -> str:
 
 
 def available_configs() -> list[str]:
-    """Names of the BPTT configs in train/configs (train/ppo.py lists the PPO ones)."""
+    """Names of the BPTT configs in train/configs (panodp_mjx/learn/ppo.py lists the PPO ones)."""
     return sorted(f[:-5] for f in os.listdir(CONFIG_DIR)
                   if f.endswith(".yaml") and config_algo(os.path.join(CONFIG_DIR, f)) == "bptt")
 
@@ -226,7 +226,7 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
     moves it aside (prepare_run_dir). `trainer` reuses an already compiled Trainer of `tc`.
     `init_policy` (an exported policy directory, e.g. assets/policies/panodp) warm-starts a new run from those
     weights with a fresh optimizer; its variant and policy config must match `tc`'s (ConfigError otherwise).
-    `tensorboard` also writes TensorBoard event files into run_dir (train/tb_log.py).
+    `tensorboard` also writes TensorBoard event files into run_dir (panodp_mjx/learn/tb_log.py).
 
     Raises:
       RunDirError: see prepare_run_dir. ConfigError: negative iters / minutes, or a mismatching init_policy.

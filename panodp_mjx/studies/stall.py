@@ -1,6 +1,6 @@
 """Where the unfinished drones of an episode are: a jam, a stall or a slow crowd (reads a trajectory file).
 
-    python -m eval.stall T.npz [--json OUT.json]
+    python -m panodp_mjx.studies.stall T.npz [--json OUT.json]
 
 `T.npz` is a `panodp render --save-trajectory` file. "Unfinished" = neither arrived nor collided (frozen) at the
 last step. Printed: the arrival timeline (arrived / collided / moving drones at tenths of the episode) and, for the
@@ -87,18 +87,18 @@ def render_text(s: dict) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m eval.stall", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m panodp_mjx.studies.stall", description=__doc__.split("\n")[0])
     p.add_argument("trajectory", help="a `panodp render --save-trajectory` .npz")
     p.add_argument("--json", help="also write the summary here")
     a = p.parse_args(argv)
     try:
         z = np.load(a.trajectory)
     except (OSError, ValueError) as e:
-        print(f"eval.stall: cannot read {a.trajectory}: {e}", file=sys.stderr)
+        print(f"panodp_mjx.studies.stall: cannot read {a.trajectory}: {e}", file=sys.stderr)
         return 2
     need = {f"step_{f}" for f in FIELDS}
     if not need <= set(z.files):
-        print(f"eval.stall: {a.trajectory} is not a `panodp render --save-trajectory` file "
+        print(f"panodp_mjx.studies.stall: {a.trajectory} is not a `panodp render --save-trajectory` file "
               f"(missing {sorted(need - set(z.files))})", file=sys.stderr)
         return 2
     s = summarize(z)

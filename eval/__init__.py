@@ -1,1 +1,0 @@
-"""Evaluation drivers: episodes, stress benchmark, occlusion study, rendering."""

@@ -1,0 +1,2 @@
+"""Training drivers (formerly the top-level train/ folder's code): the BPTT run loop, Brax PPO, TensorBoard logs,
+run summaries. The named configs stay in the checkout's train/configs/ (installed: package data panodp_mjx/configs)."""

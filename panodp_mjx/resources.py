@@ -1,0 +1,37 @@
+"""Where the shipped data lives: policies and MJCF templates (`assets/`), the named training configs
+(`train/configs/`).
+
+Installed from a wheel they are package data, `panodp_mjx/assets/` and `panodp_mjx/configs/` (pyproject.toml's
+package-dir maps the checkout's top-level `assets/` and `train/configs/` there), found with importlib.resources; in
+a checkout (editable install, or the repository on sys.path) the package folder has neither, and the top-level
+folders next to it are used.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import os
+
+# name -> its folder in the checkout, relative to the repository root (the package's parent folder).
+CHECKOUT_DIRS = {"assets": ("assets",), "configs": ("train", "configs")}
+
+
+def data_dir(name: str) -> str:
+    """The folder of the package data `name` ("assets" or "configs"): installed, else the checkout's."""
+    if name not in CHECKOUT_DIRS:
+        raise KeyError(f"no package data {name!r}; known: {', '.join(CHECKOUT_DIRS)}")
+    installed = importlib.resources.files("panodp_mjx").joinpath(name)
+    if installed.is_dir():
+        return os.fspath(installed)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    return os.path.join(root, *CHECKOUT_DIRS[name])
+
+
+def assets_dir() -> str:
+    """Shipped policies (`policies/<name>/`) and MJCF files (quadrotor.xml, example_scene.xml, ...)."""
+    return data_dir("assets")
+
+
+def config_dir() -> str:
+    """The named training configs (`<name>.yaml`, BPTT and PPO)."""
+    return data_dir("configs")
