@@ -84,7 +84,7 @@ def policy_digest(method: str, controller_kwargs: dict | None = None) -> str | N
     if method not in LEARNED_METHODS:
         return None
     import hashlib
-    from panodp_mjx.policy_controller import policy_dir
+    from panodp_mjx.resources import policy_dir
     try:
         with open(os.path.join(policy_dir(method, (controller_kwargs or {}).get("checkpoint")), "params.msgpack"),
                   "rb") as f:

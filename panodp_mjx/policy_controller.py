@@ -14,15 +14,8 @@ from panodp_mjx.controllers.base import Observation, register
 from panodp_mjx.errors import ConfigError, FileFormatError
 
 ASSETS = os.path.join(resources.assets_dir(), "policies")  # installed package data, or the checkout's assets/
-
-
-def shipped_policy_dir(variant: str) -> str:
-    return os.path.join(ASSETS, variant)
-
-
-def policy_dir(variant: str, checkpoint: str | None = None) -> str:
-    """The policy directory a `variant` controller loads: `checkpoint` if given, else the shipped policy."""
-    return checkpoint or shipped_policy_dir(variant)
+shipped_policy_dir = resources.shipped_policy_dir  # assets/policies/<variant>
+policy_dir = resources.policy_dir  # checkpoint if given, else the shipped policy
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

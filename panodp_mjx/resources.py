@@ -35,3 +35,13 @@ def assets_dir() -> str:
 def config_dir() -> str:
     """The named training configs (`<name>.yaml`, BPTT and PPO)."""
     return data_dir("configs")
+
+
+def shipped_policy_dir(variant: str) -> str:
+    """The shipped policy of a learned controller (`panodp`, `dpd`): assets/policies/<variant>."""
+    return os.path.join(assets_dir(), "policies", variant)
+
+
+def policy_dir(variant: str, checkpoint: str | None = None) -> str:
+    """The policy directory a `variant` controller loads: `checkpoint` if given, else the shipped policy."""
+    return checkpoint or shipped_policy_dir(variant)

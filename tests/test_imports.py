@@ -114,3 +114,35 @@ def test_no_import_circle_in_the_package():
 def test_the_cycle_finder_finds_circles():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+LAYERS = ("base", "sim", "control", "learn", "studies", "front door")
+
+
+def _documented_layers() -> dict[str, str]:
+    """{module file relative to panodp_mjx/: layer} from docs/ARCHITECTURE.md's module table."""
+    import re
+    doc = open(os.path.join(os.path.dirname(PKG_DIR), "docs", "ARCHITECTURE.md")).read()
+    rows = re.findall(r"^\| (" + "|".join(LAYERS) + r") \| `([\w/]+\.py)` \|", doc, flags=re.M)
+    out = {}
+    for layer, rel in rows:
+        assert rel not in out, f"docs/ARCHITECTURE.md lists {rel} twice"
+        out[rel] = layer
+    return out
+
+
+def _rel(module: str) -> str:
+    parts = module.split(".")[1:]
+    path = os.path.join(PKG_DIR, *parts)
+    return "/".join(parts + ["__init__.py"]) if os.path.isdir(path) else "/".join(parts) + ".py"
+
+
+def test_every_module_is_documented_in_a_layer_and_imports_no_later_layer():
+    edges, _ = _graph()
+    layers = _documented_layers()
+    files = {_rel(m) for m in edges}
+    assert files == set(layers), (f"docs/ARCHITECTURE.md's module table: missing {sorted(files - set(layers))}, "
+                                  f"no such module {sorted(set(layers) - files)}")
+    upward = [f"{_rel(m)} ({layers[_rel(m)]}) -> {_rel(t)} ({layers[_rel(t)]})" for m, ts in sorted(edges.items())
+              for t in sorted(ts) if LAYERS.index(layers[_rel(t)]) > LAYERS.index(layers[_rel(m)])]
+    assert not upward, "imports into a later layer: " + "; ".join(upward)
