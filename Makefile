@@ -22,9 +22,10 @@ $(STAMP): pyproject.toml $(LOCK)
 	touch $(STAMP)
 
 # Re-resolve the newest versions pyproject.toml allows into a scratch venv and write them to requirements.lock.
+# (freeze --all: setuptools is a test dependency, which plain pip freeze leaves out; pip itself is not pinned.)
 lock:
 	rm -rf .venv-lock && $(PY) -m venv .venv-lock && .venv-lock/bin/pip install -q -e '.[test]'
-	{ sed -n '1,3p' $(LOCK); .venv-lock/bin/pip freeze | grep -v '^-e \|^panodp'; } > $(LOCK).new
+	{ sed -n '1,3p' $(LOCK); .venv-lock/bin/pip freeze --all | grep -v '^-e \|^panodp\|^pip=='; } > $(LOCK).new
 	mv $(LOCK).new $(LOCK) && rm -rf .venv-lock
 
 install: $(STAMP)
