@@ -25,13 +25,20 @@ def _setup(n=2, lag=12.0, drag=0.4):
     return w, mx, params
 
 
+_STEPS = {}  # n -> one jitted control step; model, command, wind and drag are arguments (one compile per n)
+
+
 def _run(w, mx, params, accel, steps, wind=None):
     n = w.info.n_drones
     wind = jnp.zeros((n, 3)) if wind is None else wind
-    step = jax.jit(lambda d: dynamics.control_step(mx, d, w.info, DYN, accel, wind, jnp.zeros((n, 3)), params.drag))
+    if n not in _STEPS:  # _world(n) is deterministic: its info is the same for every test
+        info = w.info
+        _STEPS[n] = jax.jit(lambda mx, d, a, wnd, drag: dynamics.control_step(mx, d, info, DYN, a, wnd,
+                                                                              jnp.zeros((n, 3)), drag))
+    step = _STEPS[n]
     d = dynamics.init_data(mx, w.info, DYN)
     for _ in range(steps):
-        d = step(d)
+        d = step(mx, d, accel, wind, params.drag)
     return d
 
 
@@ -95,8 +102,10 @@ def test_gradient_matches_finite_differences():
                                     else x, mx)
         rng = np.random.default_rng(0)
         actions = jnp.asarray(rng.normal(size=(6, 2, 3)), jnp.float64)
-        f = jax.jit(lambda a: _rollout_loss(mx, w, p, a))
-        g = jax.jit(jax.grad(lambda a: _rollout_loss(mx, w, p, a)))(actions)
+        # One compile: the loss of the finite differences is value_and_grad's value (its gradient unused there).
+        fg = jax.jit(jax.value_and_grad(lambda a: _rollout_loss(mx, w, p, a)))
+        f = lambda a: fg(a)[0]
+        g = fg(actions)[1]
         assert np.all(np.isfinite(g))
         eps = 1e-5
         for idx in [(0, 0, 0), (2, 1, 2), (4, 0, 1), (5, 1, 0)]:
