@@ -44,7 +44,9 @@ def test_maps_of_one_configuration_share_one_compile_and_match_uncached_runs():
 
 
 def test_different_obstacle_counts_do_not_share_a_compile():
-    a, b = _world(0, density=0.5), _world(0, density=2.0)
+    # a has the structure of the maps above (density 1): its rollout is the one the session's compilation cache
+    # already holds; b (density 2) has more obstacles and must get its own compile.
+    a, b = _world(0, density=1.0), _world(0, density=2.0)
     cache, ctrl = episode.RolloutCache(), GoalController()
     for w in (a, b):
         episode.run_episode(w, ctrl, seed=0, dyn=DYN, ev=EV, progress=False, cache=cache)
