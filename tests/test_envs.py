@@ -64,7 +64,8 @@ def test_actions_of_every_accepted_shape_and_a_wrong_one(swap):
     np.testing.assert_array_equal(flat, a.reshape(N, 3))
     accel, v_hat = env._action(jnp.ones((N, 6)).at[:, 3:].set(2.0))
     assert accel.shape == v_hat.shape == (N, 3) and float(v_hat[0, 0]) == 2.0
-    s0 = jax.tree_util.tree_map(lambda x: x[0], reset(jax.random.split(jax.random.PRNGKey(0), W)))
+    # World 0's state, sliced on the host (slicing each leaf with JAX would compile one small program per shape).
+    s0 = jax.tree_util.tree_map(lambda x: np.asarray(x)[0], reset(jax.random.split(jax.random.PRNGKey(0), W)))
     with pytest.raises(InputError, match=rf"action must be \({N}, 3\).*got \({N}, 2\)"):
         jax.eval_shape(env.step, s0, jnp.zeros((N, 2)))
 
@@ -101,7 +102,7 @@ def test_brax_names_and_wrappers(swap):
     """Brax's wrappers read and replace `pipeline_state`: an alias of `data`, so they need no Playground."""
     env, reset, _ = swap
     s0 = reset(jax.random.split(jax.random.PRNGKey(0), W))
-    moved = s0.replace(pipeline_state=jax.tree_util.tree_map(lambda x: x + 1, s0.data))
+    moved = s0.replace(pipeline_state=jax.tree_util.tree_map(lambda x: np.asarray(x) + 1, s0.data))  # host-side
     assert moved.pipeline_state is moved.data and int(moved.data.sim.step[0]) == 1
     brax_training = pytest.importorskip("brax.envs.wrappers.training", reason="brax not installed (optional)")
     wrapped = brax_training.wrap(env, episode_length=6)  # Vmap + Episode + AutoReset, traced only
