@@ -138,13 +138,17 @@ def _cli(*args, env=None):
                           env={**os.environ, "JAX_PLATFORMS": "cpu", **(env or {})}, timeout=300)
 
 
-def test_cli_errors_before_work(tmp_path):
-    res = _cli("train", "--algo", "sac", "--config", "ppo_tiny")
-    assert res.returncode == 2 and "invalid choice: 'sac'" in res.stderr
-    res = _cli("train", "--algo", "ppo", "--config", "ppo_tiny", "--resume", str(tmp_path))
-    assert res.returncode == 2 and "--resume applies to --algo bptt only" in res.stderr
-    res = _cli("train", "--algo", "ppo", "--config", "nope", "--out", str(tmp_path / "run"))
-    assert res.returncode == 2 and "no such config" in res.stderr and not (tmp_path / "run").exists()
+def test_cli_errors_before_work(tmp_path, capsys):
+    # The parser and config errors through `panodp`'s entry point in this process (a fresh interpreter adds nothing
+    # to them); the missing-Brax case below needs one, so that no module has imported Brax yet.
+    from panodp_mjx import cli
+    with pytest.raises(SystemExit) as e:
+        cli.main(["train", "--algo", "sac", "--config", "ppo_tiny"])
+    assert e.value.code == 2 and "invalid choice: 'sac'" in capsys.readouterr().err
+    assert cli.main(["train", "--algo", "ppo", "--config", "ppo_tiny", "--resume", str(tmp_path)]) == 2
+    assert "--resume applies to --algo bptt only" in capsys.readouterr().err
+    assert cli.main(["train", "--algo", "ppo", "--config", "nope", "--out", str(tmp_path / "run")]) == 2
+    assert "no such config" in capsys.readouterr().err and not (tmp_path / "run").exists()
     # Brax missing: one line naming the extra (a stub `brax` package that fails to import hides the real one).
     stub = tmp_path / "stub" / "brax"
     stub.mkdir(parents=True)
