@@ -266,11 +266,30 @@ _TWO_DEVICE = textwrap.dedent("""
 """)
 
 
-def test_two_device_step_equals_one_device_step():
+@pytest.fixture(scope="module", autouse=True)
+def two_device_child(request, tmp_path_factory):
+    """The two-device comparison's interpreter (it needs its own: the host device count is fixed when JAX starts),
+    started when this module's first test starts, so that it compiles on the second core while tiny_run compiles on
+    the first; (Popen, stdout file, stderr file), or None when the two-device test is not selected."""
+    if not any(item.name == "test_two_device_step_equals_one_device_step" for item in request.session.items):
+        yield None
+        return
+    folder = tmp_path_factory.mktemp("two_device")
+    out, err = open(folder / "stdout.txt", "w+"), open(folder / "stderr.txt", "w+")
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
-    res = subprocess.run([sys.executable, "-c", _TWO_DEVICE], capture_output=True, text=True, env=env, timeout=900)
-    assert res.returncode == 0, res.stderr[-3000:]
-    data = json.loads(res.stdout.strip().splitlines()[-1])
+    proc = subprocess.Popen([sys.executable, "-c", _TWO_DEVICE], stdout=out, stderr=err, env=env)
+    yield proc, out.name, err.name
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+    out.close()
+    err.close()
+
+
+def test_two_device_step_equals_one_device_step(two_device_child):
+    proc, out, err = two_device_child
+    assert proc.wait(timeout=900) == 0, open(err).read()[-3000:]
+    data = json.loads(open(out).read().strip().splitlines()[-1])
     assert data["n_devices"] == 2
     one, two = data["out"]["1"], data["out"]["2"]
     np.testing.assert_allclose(one["loss"], two["loss"], rtol=1e-5)
