@@ -35,8 +35,9 @@ demo: $(STAMP)
 	JAX_PLATFORMS=$${JAX_PLATFORMS:-cpu} $(BIN)/panodp eval $(DEMO_ARGS) --agents 64 \
 		--density 1.0 --speed 2.0 --maps 1 --seed 0 --json out/demo.json
 
+# Two pytest-xdist workers (the CI machine has two cores); one test file per worker keeps module fixtures shared.
 test: $(STAMP)
-	JAX_PLATFORMS=$${JAX_PLATFORMS:-cpu} $(BIN)/pytest -q
+	JAX_PLATFORMS=$${JAX_PLATFORMS:-cpu} $(BIN)/pytest -q -n $${TEST_WORKERS:-2} --dist loadfile
 
 clean-venv:
 	rm -rf $(VENV)
