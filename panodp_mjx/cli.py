@@ -161,7 +161,8 @@ def controller_kwargs(a) -> dict:
     Raises:
       PanoDPError: an option given for a controller it does not apply to (naming the option and the controllers).
     """
-    kwargs, learned = {}, ("panodp", "dpd")
+    from panodp_mjx.resources import LEARNED_CONTROLLERS as learned
+    kwargs = {}
     for flag, attr, applies in (("--checkpoint", "checkpoint", learned), ("--camera-width", "camera_width", learned),
                                  ("--backend", "backend", learned), ("--stitch", "stitch", ("panodp",))):
         value = getattr(a, attr, None)

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from panodp_mjx.errors import FileFormatError
+from panodp_mjx.resources import LEARNED_CONTROLLERS
 
 
 def strict(obj: Any) -> Any:
@@ -66,7 +67,7 @@ def read_json(path: str | os.PathLike) -> Any:
 # ---------------------------------------------------------------------------------------------------------------
 # Result files of the studies (stress, occlusion): shared here so neither study imports the other's privates.
 
-LEARNED_METHODS = ("panodp", "dpd")
+LEARNED_METHODS = LEARNED_CONTROLLERS  # the studies' name for resources.LEARNED_CONTROLLERS
 
 
 def read_json_or_none(path: str | os.PathLike) -> Any:

@@ -55,7 +55,7 @@ def load(checkpoint_dir: str, name: str | None = None, variant: str | None = Non
                           "actions), not a PanoDP controller; load it with panodp_mjx.learn.ppo.load_policy")
     if variant is not None and meta.get("variant") != variant:
         other = meta.get("variant")
-        hint = f"; run it with --controller {other}" if other in ("panodp", "dpd") else ""
+        hint = f"; run it with --controller {other}" if other in resources.LEARNED_CONTROLLERS else ""
         raise ConfigError(f"--checkpoint {checkpoint_dir}: holds a {other!r} policy ({mfile}: variant), not "
                           f"{variant!r}{hint}")
     if not isinstance(meta.get("policy"), dict):
@@ -106,5 +106,5 @@ def _factory(variant: str):
     return make
 
 
-register("panodp")(_factory("panodp"))
-register("dpd")(_factory("dpd"))
+for _name in resources.LEARNED_CONTROLLERS:
+    register(_name)(_factory(_name))

@@ -12,6 +12,10 @@ from __future__ import annotations
 import importlib.resources
 import os
 
+# The learned controllers: the registered controllers (controllers.base.CONTROLLER_NAMES) that run an exported
+# policy, shipped under assets/policies/<name> and replaceable with --checkpoint. The one list of them.
+LEARNED_CONTROLLERS = ("panodp", "dpd")
+
 # name -> its folder in the checkout, relative to the repository root (the package's parent folder).
 CHECKOUT_DIRS = {"assets": ("assets",), "configs": ("train", "configs")}
 

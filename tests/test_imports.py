@@ -146,3 +146,19 @@ def test_every_module_is_documented_in_a_layer_and_imports_no_later_layer():
     upward = [f"{_rel(m)} ({layers[_rel(m)]}) -> {_rel(t)} ({layers[_rel(t)]})" for m, ts in sorted(edges.items())
               for t in sorted(ts) if LAYERS.index(layers[_rel(t)]) > LAYERS.index(layers[_rel(m)])]
     assert not upward, "imports into a later layer: " + "; ".join(upward)
+
+
+def test_the_learned_controllers_are_one_list_of_registered_controllers_with_shipped_policies():
+    import os
+    from panodp_mjx import jsonio, resources
+    from panodp_mjx.controllers import base
+    learned = resources.LEARNED_CONTROLLERS
+    assert set(learned) <= set(base.CONTROLLER_NAMES) and jsonio.LEARNED_METHODS is learned
+    base._load_all()
+    assert all(name in base._REGISTRY for name in learned)
+    assert all(os.path.isfile(os.path.join(resources.shipped_policy_dir(n), "params.msgpack")) for n in learned)
+    # no hand-written copy of the list left in the package
+    root = os.path.dirname(resources.__file__)
+    copies = [os.path.relpath(os.path.join(d, f), root) for d, _, fs in os.walk(root) for f in fs if f.endswith(".py")
+              and ('("panodp", "dpd")' in open(os.path.join(d, f)).read())]
+    assert copies == ["resources.py"], copies

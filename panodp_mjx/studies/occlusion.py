@@ -52,6 +52,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig
+from panodp_mjx.resources import LEARNED_CONTROLLERS
 
 DEFAULT_METHODS = ("panodp",)
 YAW_NAMES = {0: "front", 90: "left", 180: "back", 270: "right"}
@@ -515,7 +516,7 @@ def main(a) -> int:
     over["first_seed"] = getattr(a, "seed", None)
     cfg = dataclasses.replace(cfg, **{k: v for k, v in over.items() if v is not None})
     out = out_dir_for(a, "occlusion")
-    kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in ("panodp", "dpd")
+    kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in LEARNED_CONTROLLERS
               if getattr(a, f"{m}_checkpoint", None)}
     print(f"occlusion study: methods {', '.join(methods)}, {cfg.seeds} seeds x {cfg.n_worlds * cfg.drones_per_world} "
           f"drones, T = {cfg.horizon}, out {out}")
