@@ -10,7 +10,6 @@ and writes one PNG with a panel per key (x: iteration). Runs compared at equal i
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 
@@ -18,11 +17,12 @@ import numpy as np
 
 
 def read_rows(run_dir: str) -> list[dict]:
-    path = os.path.join(run_dir, "log.jsonl")
-    if not os.path.isfile(path):
-        raise SystemExit(f"{run_dir}: no log.jsonl")
-    with open(path) as f:
-        return [json.loads(line) for line in f if line.strip()]
+    """The run's log rows (`trainer.read_log`); a run without any is refused by name."""
+    from panodp_mjx.learn import trainer
+    rows = trainer.read_log(run_dir)
+    if not rows:
+        raise SystemExit(f"{run_dir}: no {trainer.LOG_FILE} rows")
+    return rows
 
 
 def window_mean(rows: list[dict], lo: int, hi: int, key: str) -> float:

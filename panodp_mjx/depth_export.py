@@ -14,7 +14,7 @@ from panodp_mjx import dynamics, mjcf_input, observation, panorama, raycast, sen
 from panodp_mjx.cameras import camera_dirs_b
 from panodp_mjx.config import DynamicsConfig, PanoramaConfig, SensorConfig
 from panodp_mjx.errors import SceneError
-from panodp_mjx.world import drone_name, info_from_model
+from panodp_mjx.world import drone_name, scene_info
 
 
 def load_scene(path: str) -> mujoco.MjModel:
@@ -35,12 +35,7 @@ def export_depth(scene_path: str, agent: int, out: str, sensor: SensorConfig = S
     excluded) and `geomgroup` (6 flags).
     """
     m = load_scene(scene_path)
-    try:
-        info = info_from_model(m)
-    except SceneError as e:
-        raise SceneError(f"{scene_path}: {e}") from None
-    if info.n_drones == 0:
-        raise SceneError(f"{scene_path}: no drone bodies (drone_0, drone_1, ... with slide joints; docs/SCENES.md)")
+    info = scene_info(m, scene_path)
     if not 0 <= agent < info.n_drones:
         raise SceneError(f"{scene_path}: --agent {agent} out of range; the scene has drones 0..{info.n_drones - 1}")
     mx = mjx.put_model(m)

@@ -238,6 +238,21 @@ def _check_drones(model: mujoco.MjModel, n: int) -> None:
                          f"(a drone_<i> body added or removed by hand? {need})")
 
 
+def scene_info(model: mujoco.MjModel, path: str) -> WorldInfo:
+    """`info_from_model` of a scene file's model that must hold at least one drone; errors name the file.
+
+    Raises:
+      SceneError: as info_from_model, prefixed with `path`, or the model has no drone_<i> body.
+    """
+    try:
+        info = info_from_model(model)
+    except SceneError as e:
+        raise SceneError(f"{path}: {e}") from None
+    if info.n_drones == 0:
+        raise SceneError(f"{path}: no drone bodies (drone_0, drone_1, ... with slide joints; docs/SCENES.md)")
+    return info
+
+
 def info_from_model(model: mujoco.MjModel) -> WorldInfo:
     """Recovers WorldInfo from a model built by build_world (e.g. loaded back from exported XML).
 

@@ -2,7 +2,7 @@
 
 Pipeline (rendering never slows the simulation):
 
-1. Build the scene (`layouts.make_scene` for --layout, or load --scene FILE with MuJoCo + `world.info_from_model`) and
+1. Build the scene (`layouts.make_scene` for --layout, or load --scene FILE with MuJoCo + `world.scene_info`) and
    run the whole episode first with `panodp_mjx.studies.episode.run_episode(record=True)` (jitted rollout chunks).
 2. `Trajectory.from_steps` turns the recorded `env.StepInfo` into NumPy samples k = 0..T at t = k ctrl_dt (k = 0 is
    the initial hover) with the attitude of every drone: the drones only have slide joints in the simulation, so
@@ -45,7 +45,7 @@ from tqdm.auto import tqdm
 from panodp_mjx import dynamics, observation, panorama, quadrotor, raycast, sensing
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.errors import PanoDPError, SceneError
-from panodp_mjx.world import World, WorldInfo, drone_name, info_from_model
+from panodp_mjx.world import World, WorldInfo, drone_name, scene_info
 
 STATE_FLYING, STATE_ARRIVED, STATE_COLLIDED = 0, 1, 2
 STATE_RGBA = np.array([[0.2, 0.45, 0.9, 1.0], [0.15, 0.75, 0.3, 1.0], [0.85, 0.15, 0.15, 1.0]])
@@ -775,13 +775,7 @@ def load_scene_world(path: str) -> World:
         model = spec.compile()
     except ValueError as e:
         raise SceneError(f"{path}: not a valid MJCF scene ({str(e).strip()})") from None
-    try:
-        info = info_from_model(model)
-    except SceneError as e:
-        raise SceneError(f"{path}: {e}") from None
-    if info.n_drones == 0:
-        raise SceneError(f"{path}: no drone bodies (drone_0, drone_1, ... with slide joints; docs/SCENES.md)")
-    return World(spec=spec, model=model, info=info)
+    return World(spec=spec, model=model, info=scene_info(model, path))
 
 
 def simulate(world: World, controller, seed: int, dyn: DynamicsConfig, ev: EvalConfig, gust=None,
