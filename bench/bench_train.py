@@ -1,40 +1,51 @@
 """One training iteration at a given batch / horizon: time, compile time and peak device memory.
 
     python bench/bench_train.py --batch 1024 --horizon 165 --iters 3 [--backend auto|jax|kernel] [--substeps S]
+        [--set KEY=VALUE ...] [--trace DIR [--hlo-dump DUMP]]
+
+--trace saves a profiler trace of one more iteration and sums its device time by named scope (training.py); with
+the optimized HLO that XLA wrote to DUMP (run with XLA_FLAGS="--xla_dump_to=DUMP --xla_dump_hlo_as_text
+--xla_dump_hlo_module_re=train_step") every kernel is attributed through its HLO op_name (bench/profile_scopes.py).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
+import os
 import time
 
 import jax
 
 from panodp_mjx import jsonio, sensing, training
-from panodp_mjx.config import SENSOR_BACKENDS
+from panodp_mjx.config import SENSOR_BACKENDS, merge_overrides, parse_overrides
 from panodp_mjx.learn import trainer
 
 
-PARTS = ("sensing", "stitch", "policy", "physics", "clearance", "losses", "optimizer")  # named scopes (training.py)
+# named scopes of training.py / env.py (innermost wins: observe holds sensing and stitch)
+PARTS = ("sensing", "stitch", "observe", "policy", "physics", "clearance", "losses", "optimizer")
 
 
-def trace_parts(trace_dir: str) -> dict:
-    """Device time (ms) per named scope of the profiler trace under trace_dir; backward passes count with their
-    forward scope (their op names carry it, e.g. transpose(jvp(physics))); the rest is "other"."""
-    import collections
-    from bench_sensing_parts import trace_events  # same folder (python bench/...)
-    total, other = collections.Counter(), collections.Counter()
-    for e in trace_events(trace_dir):
-        text = f"{e.get('name', '')} {json.dumps(e.get('args', {}))}"
-        part = next((p for p in PARTS if p in text), None)
-        if part is None and "panodp_depth" in text:
-            part = "sensing"
-        total[part or "other"] += e["dur"] / 1e3
-        if part is None:
-            other[str(e.get("name", "?"))[:80]] += e["dur"] / 1e3
-    return {"parts_ms": dict(total), "other_top_ms": dict(other.most_common(12))}
+def _unroll_substeps() -> None:
+    """Experiment: dynamics.control_step with its sub-step scan unrolled (same arithmetic, no XLA loop)."""
+    from panodp_mjx import dynamics
+    scan = jax.lax.scan
+
+    class _Lax:
+        def __getattr__(self, k):
+            return getattr(jax.lax, k)
+
+        @staticmethod
+        def scan(f, init, xs=None, length=None, **kw):
+            return scan(f, init, xs, length=length, unroll=True, **kw)
+
+    class _Jax:
+        lax = _Lax()
+
+        def __getattr__(self, k):
+            return getattr(jax, k)
+
+    dynamics.jax = _Jax()
 
 
 def main(argv=None) -> int:
@@ -46,13 +57,20 @@ def main(argv=None) -> int:
     p.add_argument("--backend", choices=SENSOR_BACKENDS, default=None, help="sensor backend (default: the config's)")
     p.add_argument("--substeps", type=int, default=None, help="physics sub-steps per control step (default: config)")
     p.add_argument("--trace", default=None, help="save a jax.profiler trace of one timed iteration under DIR")
+    p.add_argument("--hlo-dump", default=None, help="XLA's optimized-HLO dump folder, to attribute the trace")
+    p.add_argument("--unroll-substeps", action="store_true",
+                   help="experiment: the physics sub-steps as straight-line code instead of a lax.scan")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override (repeatable)")
     p.add_argument("--json", default=None)
     a = p.parse_args(argv)
-    tc = trainer.load_config(a.config, {"batch_drones": a.batch, "horizon": a.horizon})
+    over = merge_overrides(parse_overrides(a.set), {"batch_drones": a.batch, "horizon": a.horizon})
+    tc = trainer.load_config(a.config, over)
     if a.backend:
         tc = dataclasses.replace(tc, sensor=dataclasses.replace(tc.sensor, backend=a.backend))
     if a.substeps:
         tc = dataclasses.replace(tc, dyn=dataclasses.replace(tc.dyn, n_substeps=a.substeps))
+    if a.unroll_substeps:
+        _unroll_substeps()
     tr = training.make_trainer(tc)
     ts = tr.init_state()
     t0 = time.perf_counter()
@@ -67,22 +85,24 @@ def main(argv=None) -> int:
         times.append(time.perf_counter() - t0)
     parts = None
     if a.trace:
-        with jax.profiler.trace(a.trace):
+        import profile_scopes  # same folder (python bench/...)
+        with jax.profiler.trace(a.trace, create_perfetto_trace=True):
             ts, log = tr.step(ts)
             jax.block_until_ready(log)
-        parts = trace_parts(a.trace)
-        print("trace parts (ms, device time, all streams): "
-              + ", ".join(f"{k} {v:.1f}" for k, v in sorted(parts["parts_ms"].items(), key=lambda kv: -kv[1])))
-        print("largest unscoped ops (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in parts["other_top_ms"].items()))
+        parts = profile_scopes.scope_times(a.trace, a.hlo_dump, PARTS)
+        print(profile_scopes.format_table(parts))
+        print(f"events {parts['events']}, unmapped {parts['unmapped_events']}, lines {parts['trace_lines']}")
+        print("largest unattributed ops (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in parts["other_top_ms"].items()))
     times.sort()
     stats = jax.devices()[0].memory_stats() or {}
     peak = stats.get("peak_bytes_in_use", float("nan")) / 2**30
     dev = jax.devices()[0].device_kind
     res = {"device": dev, "config": a.config, "batch": a.batch, "horizon": a.horizon, "first_iter_s": first,
-           "backend": sensing.resolve_backend(tc.sensor), "n_substeps": tc.dyn.n_substeps,
+           "backend": sensing.resolve_backend(tc.sensor), "n_substeps": tc.dyn.n_substeps, "remat": tc.remat,
+           "overrides": a.set, "xla_flags": os.environ.get("XLA_FLAGS", ""),
            "iter_s_median": times[len(times) // 2], "iter_s_all": times, "peak_gib": peak,
            "loss": float(log["loss"]), "date": time.strftime("%Y-%m-%d"), "trace": parts}
-    print(f"device={dev} config={a.config} backend={res['backend']} substeps={tc.dyn.n_substeps} "
+    print(f"device={dev} config={a.config} backend={res['backend']} substeps={tc.dyn.n_substeps} remat={tc.remat} "
           f"B={a.batch} T={a.horizon}: first (compile+run) {first:.1f} s, "
           f"iteration {res['iter_s_median']:.3f} s (median of {a.iters}), peak memory {peak:.2f} GiB, "
           f"loss {res['loss']:.3f}")

@@ -296,6 +296,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "--set dyn.n_substeps=2 (repeatable; unknown keys are refused by name)")
     s.add_argument("--init", default=None, metavar="POLICY_DIR",
                    help="warm-start a new run from an exported policy (same variant and policy config), fresh optimizer")
+    s.add_argument("--continue-schedule", action="store_true",
+                   help="with --init: start at the policy's total iterations on the config's schedule (for a run "
+                        "whose checkpoint is gone; Adam's moments restart from zero)")
     s.add_argument("--no-tensorboard", action="store_true",
                    help="do not write TensorBoard event files into the run directory (default: written)")
     s.set_defaults(fn=cmd_train)

@@ -27,6 +27,9 @@ from panodp_mjx.config import (DynamicsConfig, PanoramaConfig, SceneConfig, Sens
 from panodp_mjx.losses import LossConfig
 
 
+REMAT_MODES = ("step", "policy")  # TrainConfig.remat
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """Everything one training run needs (YAML files in train/configs map onto it).
@@ -43,6 +46,9 @@ class TrainConfig:
       max_obstacles: sphere slots per training world. seed: run seed.
       scene: training-world geometry (layout 'train'; group sizes, densities, psi_max = train_yaw_max_rad).
       dpd_layout: CNN layout of variant dpd (policy.DPD_LAYOUTS: "reference" or "pano_strides").
+      remat: what the backward pass recomputes (REMAT_MODES): "step" recomputes each control step from its
+        carry (physics included; only the policy image is stored), "policy" recomputes only the policy network
+        and stores the physics' intermediates (more memory, no second physics forward pass).
       checkpoint_every: iterations between checkpoints (0 = by time only). checkpoint_minutes: wall minutes
         between checkpoints (whichever comes first; one more at the end). log_every: iterations between log lines.
     """
@@ -63,6 +69,7 @@ class TrainConfig:
     max_obstacles: int = 48
     seed: int = 0
     dpd_layout: str = "reference"
+    remat: str = "step"
     checkpoint_every: int = 100
     checkpoint_minutes: float = 5.0
     log_every: int = 10
@@ -97,6 +104,7 @@ class TrainConfig:
         _check(0 <= lo <= hi, c, "margin_range", "need 0 <= min <= max")
         _check(self.dpd_layout in policy.DPD_LAYOUTS, c, "dpd_layout",
                f"{self.dpd_layout!r} not in {sorted(policy.DPD_LAYOUTS)}")
+        _check(self.remat in REMAT_MODES, c, "remat", f"{self.remat!r} not in {REMAT_MODES}")
         _check((self.variant == "dpd") == (self.sensor.n_cams == 1), c, "sensor",
                "dpd needs one forward camera (sensor.cam_yaws_deg: [0.0]); panoramic variants need several")
 
@@ -150,6 +158,14 @@ def make_optimizer(tc: TrainConfig) -> optax.GradientTransformation:
     return optax.chain(*parts, optax.adamw(sched, weight_decay=tc.weight_decay))
 
 
+def at_schedule_step(opt_state, n: int):
+    """opt_state with the learning-rate schedule's counter set to n (Adam's own counter and moments untouched):
+    a fresh optimizer that continues a schedule at iteration n (trainer.run continue_schedule)."""
+    is_sched = lambda s: isinstance(s, optax.ScaleByScheduleState)
+    fix = lambda s: s._replace(count=jnp.full_like(s.count, n)) if is_sched(s) else s
+    return jax.tree_util.tree_map(fix, opt_state, is_leaf=is_sched)
+
+
 def nearest_drone_terms(pos_w, vel_w, radius, active):
     """(clearance to the nearest active other drone, approach speed toward it), (N,) each; differentiable."""
     n = pos_w.shape[0]
@@ -192,6 +208,9 @@ def _world_rollout(tr_static, params, mx_w, tw, key):
     h = policy.initial_carry(pcfg, n)
     radius = info.drone_radius
     decay = tc.step_decay
+    apply_policy = lambda p, h, im, sv: policy.apply(p, pcfg, h, im, sv)
+    if tc.remat == "policy":  # the backward pass recomputes the network only; physics residuals are stored
+        apply_policy = jax.checkpoint(apply_policy)
 
     def body(carry, k):
         state, h = carry
@@ -201,7 +220,7 @@ def _world_rollout(tr_static, params, mx_w, tw, key):
             obs = env_lib.observe(env, mx_e, state, True, k_obs)
         image = checkpoint_name(obs.panorama, "policy_image")
         with jax.named_scope("policy"):
-            h, a_yaw, v_hat_yaw = policy.apply(params, pcfg, h, image, obs.state_vec)
+            h, a_yaw, v_hat_yaw = apply_policy(params, h, image, obs.state_vec)
         a_w = observation.from_yaw(a_yaw, state.yaw)
         with jax.named_scope("physics"):
             state, out = env_lib.apply_action(env, mx_e, state, a_w, k_dyn)
@@ -214,7 +233,8 @@ def _world_rollout(tr_static, params, mx_w, tw, key):
                    dist_obj=d_obj - state.margin, v_app_obj=v_obj, altitude=out.pos_w[:, 2])
         return (state, h), per
 
-    body = jax.checkpoint(body, policy=jax.checkpoint_policies.save_only_these_names("policy_image"))
+    if tc.remat == "step":  # the backward pass recomputes each step from its carry, keeping the policy image
+        body = jax.checkpoint(body, policy=jax.checkpoint_policies.save_only_these_names("policy_image"))
     _, per = jax.lax.scan(body, (state, h), jax.random.split(k_roll, tc.horizon))
     return per, tw.active
 

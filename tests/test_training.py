@@ -388,3 +388,50 @@ def test_sigkill_between_checkpoints_then_resume_loses_nothing(tiny_run, killed_
     assert int(got.step) == int(want.step) == 30
     for x, y in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_remat_modes_give_the_same_loss_and_gradient():
+    """remat only changes what the backward pass stores or recomputes: "step" and "policy" agree to float32."""
+    over = {"horizon": 3, "batch_drones": 8, "sensor": {"width": 16, "height": 16}}
+    k = jax.random.PRNGKey(3)
+    out = {}
+    for mode in training.REMAT_MODES:
+        tr = training.make_trainer(trainer.load_config("tiny", {**over, "remat": mode}))
+        params = tr.init_state().params
+        out[mode] = jax.jit(jax.value_and_grad(lambda p: tr.loss(p, k)[0]))(params)
+    (l0, g0), (l1, g1) = out["step"], out["policy"]
+    np.testing.assert_allclose(float(l0), float(l1), rtol=1e-6)
+    for a, b in zip(jax.tree_util.tree_leaves(g0), jax.tree_util.tree_leaves(g1)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-6)
+    assert any(float(np.abs(np.asarray(a)).max()) > 0 for a in jax.tree_util.tree_leaves(g0))
+    with pytest.raises(ConfigError, match=r"remat.*'everything'"):
+        trainer.load_config("tiny", {"remat": "everything"})
+
+
+def test_continue_schedule_from_an_export(tiny_run, tmp_path):
+    """--init POLICY --continue-schedule: iterations and learning rate go on from the policy's total; bad uses
+    are refused before any work."""
+    tc, run_dir, _, _, tr = tiny_run
+    tc40 = trainer.load_config("tiny", {"iters": 40})
+    tr40 = training.make_trainer(tc40)
+    out = str(tmp_path / "cont")
+    trainer.run(tc40, out, iters=32, progress=False, trainer=tr40, init_policy=os.path.join(run_dir, "policy"),
+                continue_schedule=True, tensorboard=False)
+    rows = trainer.read_log(out)
+    assert [r["iter"] for r in rows] == [31, 32]
+    ts = checkpoint.restore_train_state(checkpoint.list_checkpoints(out)[-1], tr40.init_state())
+    assert int(ts.step) == 32
+    import optax
+    kinds = (optax.ScaleByAdamState, optax.ScaleByScheduleState)
+    counts = {type(s).__name__: int(s.count) for s in jax.tree_util.tree_leaves(
+        ts.opt_state, is_leaf=lambda s: isinstance(s, kinds)) if isinstance(s, kinds)}
+    # Adam counted its own 2 updates; the schedule stands at iteration 32
+    assert counts == {"ScaleByAdamState": 2, "ScaleByScheduleState": 32}
+    _, meta = checkpoint.load_policy(os.path.join(out, "policy"), tr40.init_state().params)
+    assert meta["total_iterations"] == 32 and meta["continued_from_iteration"] == 30
+    with pytest.raises(ConfigError, match="schedule length iters=30"):  # the policy is at the schedule's end
+        trainer.run(tc, str(tmp_path / "end"), progress=False, trainer=tr, init_policy=os.path.join(run_dir, "policy"),
+                    continue_schedule=True, tensorboard=False)
+    with pytest.raises(ConfigError, match="goes with --init"):
+        trainer.run(tc40, str(tmp_path / "none"), progress=False, trainer=tr40, continue_schedule=True)
+    assert not os.path.exists(str(tmp_path / "end")) and not os.path.exists(str(tmp_path / "none"))

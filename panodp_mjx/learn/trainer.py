@@ -11,6 +11,7 @@ import sys
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -216,7 +217,8 @@ def _num(v) -> float:
 
 def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minutes: float | None = None,
         resume: bool = False, progress: bool = True, trainer: training.Trainer | None = None,
-        init_policy: str | None = None, overwrite: bool = False, tensorboard: bool = True) -> dict:
+        init_policy: str | None = None, overwrite: bool = False, tensorboard: bool = True,
+        continue_schedule: bool = False) -> dict:
     """Trains until `iters` total iterations (default tc.iters) or `minutes` of wall time; returns a summary.
 
     Checkpoints (Orbax) every tc.checkpoint_every iterations or tc.checkpoint_minutes, whichever comes first, and
@@ -226,6 +228,9 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
     moves it aside (prepare_run_dir). `trainer` reuses an already compiled Trainer of `tc`.
     `init_policy` (an exported policy directory, e.g. assets/policies/panodp) warm-starts a new run from those
     weights with a fresh optimizer; its variant and policy config must match `tc`'s (ConfigError otherwise).
+    With `continue_schedule` the new run starts at the policy's total iterations on `tc`'s schedule (iteration
+    numbers, learning rate and worlds continue; Adam's moments start from zero): how a run goes on from its export
+    when its checkpoint is gone (a checkpoint holds Adam's moments too; `resume` is exact, this is not).
     `tensorboard` also writes TensorBoard event files into run_dir (panodp_mjx/learn/tb_log.py).
 
     Raises:
@@ -236,6 +241,14 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
         raise ConfigError(f"--iters must be >= 0, got {iters}")
     if minutes is not None and not (math.isfinite(minutes) and minutes > 0):
         raise ConfigError(f"--minutes must be a finite number > 0, got {minutes}")
+    if continue_schedule and not init_policy:
+        raise ConfigError("--continue-schedule goes with --init POLICY_DIR (the policy whose schedule continues)")
+    if continue_schedule and resume:
+        raise ConfigError("--continue-schedule applies to a new run from --init, not to --resume")
+    n_cont = _policy_iterations(init_policy) if continue_schedule else None
+    if continue_schedule and not (n_cont and n_cont < tc.iters):
+        raise ConfigError(f"--continue-schedule: {init_policy} has {n_cont} iterations; need 0 < n < the config's "
+                          f"schedule length iters={tc.iters}")
     if tensorboard:
         tb_log.require_writer()
     prepare_run_dir(run_dir, resume, overwrite)
@@ -258,10 +271,19 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
             ts = ts.replace(params=warm_start_params(init_policy, tr, ts))
             warm = {"init_policy": init_policy, "init_iterations": _policy_iterations(init_policy)}
             print(f"[train] initialised the policy from {init_policy}", flush=True)
+            if continue_schedule:
+                n = n_cont
+                ts = jax.device_put(ts.replace(step=jnp.asarray(n, ts.step.dtype),
+                                               opt_state=training.at_schedule_step(ts.opt_state, n),
+                                               rng=jax.random.fold_in(ts.rng, n)),
+                                    jax.sharding.NamedSharding(tr.mesh, jax.sharding.PartitionSpec()))
+                warm = {"init_policy": init_policy, "init_iterations": 0, "continued_from_iteration": n}
+                print(f"[train] continuing the schedule at iteration {n} with a fresh Adam state", flush=True)
     target = tc.iters if iters is None else min(iters, tc.iters)
     start_it = saved_it = int(ts.step)
     if resume:  # the restored checkpoint's own export: keep its warm-start record
-        warm = {k: v for k, v in _read_policy_meta(run_dir).items() if k in ("init_policy", "init_iterations")}
+        warm = {k: v for k, v in _read_policy_meta(run_dir).items()
+                if k in ("init_policy", "init_iterations", "continued_from_iteration")}
     t0 = time.perf_counter()
     deadline = t0 + 60.0 * minutes if minutes else math.inf
     last_ckpt = t0
@@ -339,6 +361,7 @@ def main(args) -> int:
             raise ConfigError(f"--seed {seed}: the run in {run_dir} was started with seed {tc.seed}; "
                               "a resumed run keeps its seed")
         for flag, value in (("--init", getattr(args, "init", None)), ("--overwrite", getattr(args, "overwrite", False)),
+                            ("--continue-schedule", getattr(args, "continue_schedule", False)),
                             ("--set", getattr(args, "set", None))):
             if value:
                 raise ConfigError(f"{flag} applies to a new run, not to --resume {run_dir}")
@@ -354,5 +377,6 @@ def main(args) -> int:
         run_dir = args.out or os.path.join("runs", f"{tc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
     run(tc, run_dir, iters=args.iters, minutes=args.minutes, resume=bool(args.resume),
         init_policy=getattr(args, "init", None), overwrite=bool(getattr(args, "overwrite", False)),
-        tensorboard=not getattr(args, "no_tensorboard", False))
+        tensorboard=not getattr(args, "no_tensorboard", False),
+        continue_schedule=bool(getattr(args, "continue_schedule", False)))
     return 0
