@@ -14,8 +14,11 @@ import jax.numpy as jnp
 from flax import struct
 from mujoco import mjx
 
+from panodp_mjx import mjx_trace
 from panodp_mjx.config import DynamicsConfig
 from panodp_mjx.world import WorldInfo
+
+mjx_trace.install()  # every mjx.step / kinematics of the project is traced through this module
 
 
 @struct.dataclass

@@ -104,6 +104,14 @@ class PolicyConfig:
     state_init_scale: float = 0.5
     out_init_scale: float = 0.01
 
+    def network_fields(self) -> dict:
+        """The fields that define this variant's network (mlp_hidden only for concat_mlp): two configs with equal
+        network_fields() hold interchangeable weights."""
+        d = dataclasses.asdict(self)
+        if self.uses_cnn:
+            d.pop("mlp_hidden")
+        return d
+
     @property
     def circular(self) -> bool:
         """Azimuth padding is circular (panodp, no_gru)."""

@@ -202,10 +202,15 @@ def _policy_iterations(policy_dir: str) -> int | None:
 def warm_start_params(policy_dir: str, tr: training.Trainer, ts):
     """The weights of an exported policy, placed like ts.params; refuses another variant or policy config."""
     meta = checkpoint.read_meta(policy_dir)
-    mine = json.loads(json.dumps(to_dict(tr.pcfg)))
-    if meta.get("variant") != tr.tc.variant or meta.get("policy") != mine:
+    mine = tr.pcfg.network_fields()
+    try:
+        theirs = from_dict(policy.PolicyConfig, meta.get("policy") or {}, where=f"{policy_dir}/meta.json").network_fields()
+    except ConfigError:
+        theirs = None
+    if meta.get("variant") != tr.tc.variant or theirs != mine:
         raise ConfigError(f"--init {policy_dir}: policy variant/config {meta.get('variant')!r} does not match the "
-                          f"training config's {tr.tc.variant!r} (policy fields must be equal: {mine})")
+                          f"training config's {tr.tc.variant!r} (network fields must be equal: "
+                          f"{json.loads(json.dumps(mine))})")
     params, _ = checkpoint.load_policy(policy_dir, jax.device_get(ts.params))
     return jax.device_put(params, jax.tree_util.tree_map(lambda x: x.sharding, ts.params))
 
