@@ -497,11 +497,13 @@ def from_dict(cls: type[T], data: Mapping[str, Any] | None, where: str | None = 
     try:
         return cls(**kwargs)
     except ConfigError as e:
+        if str(e).startswith(f"{where}."):  # already named by the class's own check (`_check`)
+            raise
         raise ConfigError(f"{where}: {e}") from None
 
 
-def load_yaml(cls: type[T], path: str | os.PathLike) -> T:
-    """Loads a YAML file onto dataclass `cls`; errors name the file and the field."""
+def read_yaml_mapping(path: str | os.PathLike) -> dict:
+    """A YAML file's top-level mapping ({} for an empty file); errors name the file."""
     try:
         with open(path) as f:
             data = yaml.safe_load(f)
@@ -511,7 +513,26 @@ def load_yaml(cls: type[T], path: str | os.PathLike) -> T:
         raise ConfigError(f"{path}: invalid YAML ({e})") from None
     if data is not None and not isinstance(data, Mapping):
         raise ConfigError(f"{path}: top level must be a mapping")
-    return from_dict(cls, data, where=str(path))
+    return dict(data or {})
+
+
+def load_yaml(cls: type[T], path: str | os.PathLike) -> T:
+    """Loads a YAML file onto dataclass `cls`; errors name the file and the field."""
+    return from_dict(cls, read_yaml_mapping(path), where=str(path))
+
+
+def build(cls: type[T], path: str | os.PathLike | None = None, overrides: Mapping[str, Any] | None = None) -> T:
+    """Dataclass `cls` from an optional YAML file with `overrides` (e.g. `parse_overrides` of `--set`) merged in
+    depth over it; fields in neither keep their defaults. Unknown keys and bad values are refused by name.
+
+    Args:
+      cls: a config dataclass.
+      path: a YAML file of `cls` fields (None: none).
+      overrides: a nested mapping applied over the file's values.
+    """
+    data = read_yaml_mapping(path) if path is not None else {}
+    where = cls.__name__ if path is None else f"{path} with --set" if overrides else f"{path}"
+    return from_dict(cls, merge_overrides(data, overrides or {}), where=where)
 
 
 def to_dict(obj: Any) -> dict:
@@ -570,5 +591,6 @@ def replace(obj: T, **changes: Any) -> T:
 
 __all__ = [
     "WindConfig", "BambooConfig", "SceneConfig", "DynamicsConfig", "SensorConfig", "PanoramaConfig", "EvalConfig", "forward_sensor",
-    "from_dict", "load_yaml", "to_dict", "parse_overrides", "merge_overrides", "replace", "Sequence",
+    "from_dict", "load_yaml", "read_yaml_mapping", "build", "to_dict", "parse_overrides", "merge_overrides", "replace",
+    "Sequence",
 ]

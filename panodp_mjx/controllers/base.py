@@ -9,7 +9,32 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from panodp_mjx.errors import ConfigError
+from panodp_mjx.resources import LEARNED_CONTROLLERS
+
 CONTROLLER_NAMES = ("goal", "panodp", "dpd", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "orca")
+# `make` keyword arguments of the learned controllers: {keyword: the controllers it applies to}.
+POLICY_OPTIONS = {"checkpoint": LEARNED_CONTROLLERS, "camera_width": LEARNED_CONTROLLERS,
+                  "backend": LEARNED_CONTROLLERS, "stitch": ("panodp",)}
+
+
+def policy_kwargs(controller: str, options: dict, name: Callable[[str], str] = lambda key: key) -> dict:
+    """The `make(controller, **kwargs)` keywords among `options` ({POLICY_OPTIONS key: value or None}).
+
+    Args:
+      name: how an error names an option (e.g. its command-line flag, or `Class.field:`).
+    Raises:
+      ConfigError: an option given (not None) for a controller it does not apply to, naming the option and the
+        controllers it applies to.
+    """
+    kwargs = {}
+    for key, value in options.items():
+        if value is None:
+            continue
+        if controller not in POLICY_OPTIONS[key]:
+            raise ConfigError(f"{name(key)} applies to {', '.join(POLICY_OPTIONS[key])}, not {controller!r}")
+        kwargs[key] = value
+    return kwargs
 
 
 @struct.dataclass
