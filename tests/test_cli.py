@@ -5,8 +5,9 @@ from panodp_mjx import cli
 from panodp_mjx.errors import PanoDPError
 
 
-def _kwargs(*argv):
-    return cli.controller_kwargs(cli.build_parser().parse_args(list(argv)))
+def _kwargs(cmd, *argv):
+    args = cli.build_parser().parse_args([cmd, *argv])
+    return cli.render_config(args).controller_kwargs() if cmd == "render" else cli.controller_kwargs(args)
 
 
 @pytest.mark.parametrize("cmd", ["eval", "render"])
@@ -18,14 +19,18 @@ def test_policy_options_reach_the_controller(cmd):
 
 
 @pytest.mark.parametrize("cmd", ["eval", "render"])
-@pytest.mark.parametrize("argv, message", [
-    (["--controller", "dpd", "--stitch", "min"], "--stitch applies to panodp, not 'dpd'"),
-    (["--controller", "orca", "--camera-width", "32"], "--camera-width applies to panodp, dpd, not 'orca'"),
-    (["--controller", "goal", "--checkpoint", "x"], "--checkpoint applies to panodp, dpd, not 'goal'"),
+@pytest.mark.parametrize("argv, flag, message", [
+    (["--controller", "dpd", "--stitch", "min"], "stitch", "applies to panodp, not 'dpd'"),
+    (["--controller", "orca", "--camera-width", "32"], "camera_width", "applies to panodp, dpd, not 'orca'"),
+    (["--controller", "goal", "--checkpoint", "x"], "checkpoint", "applies to panodp, dpd, not 'goal'"),
 ])
-def test_policy_options_refused_for_other_controllers(cmd, argv, message):
-    with pytest.raises(PanoDPError, match=message):
+def test_policy_options_refused_for_other_controllers(cmd, argv, flag, message):
+    named = f"RenderConfig.{flag}:" if cmd == "render" else "--" + flag.replace("_", "-")
+    with pytest.raises(PanoDPError, match=f"{named} {message}"):
         _kwargs(cmd, *argv)
+    if cmd == "render":  # the same rule for the field set through --set
+        with pytest.raises(PanoDPError, match=f"{named} {message}"):
+            _kwargs(cmd, argv[0], argv[1], "--set", f"{flag}={argv[3]}")
 
 
 def test_bad_stitch_mode_is_refused_by_the_parser(capsys):

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import argparse
 import os
 
 import pytest
 
-from panodp_mjx.studies import bench, protocol as proto_lib, stress
-from panodp_mjx import scene
+from panodp_mjx.studies import protocol as proto_lib, stress
+from panodp_mjx import cli, scene
 from panodp_mjx.cli import build_parser
 from panodp_mjx.config import ConfigError, DynamicsConfig, EvalConfig, SceneConfig
 
@@ -49,9 +48,9 @@ def test_unknown_protocol_is_a_clear_error(capsys):
         assert e.value.code == 2
         err = capsys.readouterr().err
         assert "--protocol" in err and "'v1'" in err and "'paper'" in err
-    with pytest.raises(SystemExit):
-        bench.build_parser().parse_args(["stress", "--protocol", "bogus"])
-    assert stress.stress_main(argparse.Namespace(protocol="bogus", quick=True)) == 2
+    with pytest.raises(ConfigError, match="StressConfig.protocol: unknown protocol 'bogus'; allowed: v1, paper"):
+        stress.StressConfig(protocol="bogus", quick=True)
+    assert cli.main(["bench", "stress", "--quick", "--set", "protocol=bogus"]) == 2
     assert "unknown protocol 'bogus'" in capsys.readouterr().err
 
 
@@ -90,10 +89,9 @@ def test_tables_and_out_dirs_keep_protocols_apart(tmp_path):
     md = open(md_path).read()
     assert "protocol `v1`" in md and "50.0 / 50.0 / 25.0" in md
     assert "protocol v1" in open(tex_path).read()
-    ns = argparse.Namespace(out=stress.DEFAULT_OUT, quick=False, protocol="paper")
-    assert stress.out_dir_for(ns, "stress") == os.path.join(stress.DEFAULT_OUT, "stress_paper")
-    ns.protocol = "v1"
-    assert stress.out_dir_for(ns, "stress") == os.path.join(stress.DEFAULT_OUT, "stress")
+    assert stress.StressConfig(protocol="paper").out_dir == os.path.join(stress.DEFAULT_OUT, "stress_paper")
+    assert stress.StressConfig(protocol="v1").out_dir == os.path.join(stress.DEFAULT_OUT, "stress")
+    assert stress.out_dir_for("D", "stress", protocol="paper") == "D"  # a folder given is used as is
 
 
 def test_eval_table_prints_success_with_arrival():

@@ -103,10 +103,10 @@ def test_replay_thrust_lag_and_attitude():
 def test_frame_samples_timing_hold_and_cut():
     traj = synthetic_trajectory(set())
     traj = render.Trajectory(**{**traj.__dict__, "t": np.arange(3) * (1 / 15.0)})
-    cfg = render.RenderConfig(fps=30.0, hold_s=0.1)
+    cfg = render.VideoConfig(fps=30.0, hold_s=0.1)
     idx = render.frame_samples(traj, cfg, 1 / 15.0)
     np.testing.assert_array_equal(idx, [0, 0, 1, 2, 2, 2, 2, 2])  # 2 samples * 2 frames, nearest, + 3 held
-    cut = render.frame_samples(traj, render.RenderConfig(fps=15.0, max_frames=2), 1 / 15.0)
+    cut = render.frame_samples(traj, render.VideoConfig(fps=15.0, max_frames=2), 1 / 15.0)
     np.testing.assert_array_equal(cut, [0, 1])
 
 
@@ -164,3 +164,49 @@ def test_saved_trajectory_round_trip_and_mismatch(tmp_path):
         render.load_trajectory(path, world, {**meta, "seed": 1})
     with pytest.raises(render.RenderError, match="no such file"):
         render.load_trajectory(str(tmp_path / "missing.npz"), world, meta)
+
+
+def _render_config(*argv):
+    from panodp_mjx import cli
+    return cli.render_config(cli.build_parser().parse_args(["render", *argv]))
+
+
+def test_render_flags_map_onto_the_config_as_before():
+    """The flags of the small-render test above give the same video settings the old parser's namespace did."""
+    cfg = _render_config("--layout", "circle-swap", "--agents", "4", "--density", "0.3", "--episode-s", "0.7",
+                         "--width", "160", "--height", "120", "--frames", "10", "--pano-agents", "0", "--out", "t.mp4")
+    assert cfg == render.RenderConfig(agents=4, density=0.3, episode_s=0.7, out="t.mp4",
+                                      video=render.VideoConfig(width=160, height=120, max_frames=10, pano_agents=(0,)))
+    assert render.RenderConfig() == _render_config() and render.RenderConfig().speed == 2.0
+    assert render.RenderConfig().agents == 16 and render.RenderConfig().video == render.VideoConfig()
+    cfg = _render_config("--speed", "rand", "--elevation", "-55", "--pano-agents", "none", "--view", "chase",
+                         "--agent", "2", "--frusta", "--fps", "6", "--speedup", "3", "--pano-every", "2", "--at", "6")
+    assert cfg.speed is None and cfg.at == 6.0
+    assert cfg.video == render.VideoConfig(elevation_deg=-55.0, pano_agents=(), view="chase", agent=2, frusta=True,
+                                           fps=6.0, speedup=3.0, pano_every=2)
+
+
+def test_render_set_reaches_nested_fields_and_bad_keys_are_refused_by_name(tmp_path):
+    from panodp_mjx.errors import ConfigError
+    cfg = _render_config("--set", "video.msaa=0", "--set", "video.hold_s=0", "--set", "agents=8", "--width", "320")
+    assert (cfg.video.msaa, cfg.video.hold_s, cfg.agents, cfg.video.width) == (0, 0.0, 8, 320)
+    path = tmp_path / "r.yaml"
+    path.write_text("controller: orca\nvideo:\n  view: chase\n")
+    assert _render_config("--config", str(path)).video.view == "chase"
+    for argv, message in ((["--set", "video.widht=3"], r"RenderConfig.video: unknown key\(s\) \['widht'\]"),
+                          (["--set", "video.view=top"], r"VideoConfig.view: 'top' is not one of 'overhead', 'chase'"),
+                          (["--set", "layout=train"], r"RenderConfig.layout: 'train' is not one of"),
+                          (["--set", "agents=0"], r"RenderConfig.agents: must be an integer in \[1, "),
+                          (["--set", "speed=-1"], r"RenderConfig.speed: must be > 0")):
+        with pytest.raises(ConfigError, match=message):
+            _render_config(*argv)
+
+
+def test_bad_render_config_is_refused_before_any_work(tmp_path, monkeypatch, capsys):
+    from panodp_mjx import cli
+    monkeypatch.setattr(render, "run", lambda cfg: (_ for _ in ()).throw(AssertionError("rendered")))
+    assert cli.main(["render", "--set", "video.fps=0", "--out", str(tmp_path / "v.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert "VideoConfig.fps: must be > 0, got 0" in err and err.count("\n") == 1
+    assert cli.main(["render", "--set", "out=" + str(tmp_path / "v.txt")]) == 2  # --set outputs are checked too
+    assert "the file name must end in .mp4" in capsys.readouterr().err

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 
 import numpy as np
 import pytest
 
-from panodp_mjx.studies import bench, occlusion, stress, tables
-from panodp_mjx.config import EvalConfig, SceneConfig, SensorConfig
+from panodp_mjx import cli
+from panodp_mjx.studies import occlusion, stress, tables
+from panodp_mjx.config import ConfigError, EvalConfig, SceneConfig, SensorConfig
 
 # ---------------------------------------------------------------------------------------------------------------
 # Tables
@@ -164,11 +164,14 @@ def test_quick_sweep_writes_and_resumes(tmp_path):
 
 
 def test_configs_filter_and_policy_signature(tmp_path):
-    panels = stress.paper_panels()
-    assert stress.parse_configs(None, panels) is None
-    assert stress.parse_configs("N64_rho1_vrand, N256_rho1_v3", panels) == ["N64_rho1_vrand", "N256_rho1_v3"]
-    with pytest.raises(ValueError, match="N65_rho1_vrand"):
-        stress.parse_configs("N64_rho1_vrand,N65_rho1_vrand", panels)
+    assert stress.StressConfig().configs is None
+    parse = cli.build_parser().parse_args
+    only = cli.stress_config(parse(["bench", "stress", "--configs", "N64_rho1_vrand, N256_rho1_v3"]))
+    assert only.configs == ("N64_rho1_vrand", "N256_rho1_v3")
+    with pytest.raises(ConfigError, match=r"StressConfig.configs: unknown configuration\(s\) \['N65_rho1_vrand'\]"):
+        stress.StressConfig(configs=("N64_rho1_vrand", "N65_rho1_vrand"))
+    with pytest.raises(ConfigError, match="N256_rho1_v3.. of the quick panels"):  # quick: the quick panels' keys
+        stress.StressConfig(quick=True, configs=("N256_rho1_v3",))
     # only the named configuration runs
     a, b = stress.RunConfig(8, 0.5, None), stress.RunConfig(8, 1.0, None)
     tiny = [stress._panel("a", "(a) tiny", "(a) tiny", [(a, "x", "x"), (b, "y", "y")])]
@@ -185,14 +188,85 @@ def test_configs_filter_and_policy_signature(tmp_path):
     assert stress.policy_digest("panodp", {"checkpoint": str(other)}) not in (None, shipped)
 
 
-def test_bench_dispatch(monkeypatch):
-    called = {}
-    monkeypatch.setattr(occlusion, "main", lambda a: called.setdefault("occ", a) and 7)
-    ns = argparse.Namespace(which="occlusion", quick=True, out="eval/results", methods=None)
-    assert bench.main(ns) == 7 and called["occ"] is ns
-    assert stress.out_dir_for(ns, "occlusion") == os.path.join("eval/results", "occlusion_quick")
-    with pytest.raises(ValueError):
-        stress.parse_methods("goal,bogus", ())
+def _parse(*argv):
+    return cli.build_parser().parse_args(list(argv))
+
+
+def test_stress_flags_map_onto_the_config_as_the_old_options_did():
+    cfg = cli.stress_config(_parse("bench", "stress", "--quick", "--methods", "goal"))
+    assert cfg == stress.StressConfig(quick=True, methods=("goal",))
+    # the quick defaults the old `stress_main` applied: one map, 15 s episodes, the quick panels and folder
+    assert (cfg.n_maps, cfg.episode_length_s, cfg.method_names) == (1, stress.QUICK_EPISODE_S, ("goal",))
+    assert [c.key for c in stress.unique_configs(cfg.panels())] == ["N64_rho1_vrand", "N64_rho2_vrand", "N64_rho1_v3"]
+    assert cfg.out_dir == os.path.join("eval/results", "stress_quick")
+    full = cli.stress_config(_parse("bench", "stress"))
+    assert full == stress.StressConfig() and (full.n_maps, full.episode_length_s) == (3, None)
+    assert full.method_names == stress.ALL_METHODS and full.out_dir == os.path.join("eval/results", "stress")
+    argv = ["--out", "D", "--methods", "dcbf,apf", "--maps", "2", "--seed", "5", "--episode-s", "60", "--shard",
+            "1/4", "--configs", "N64_rho1_vrand", "--protocol", "paper", "--panodp-checkpoint", "runs/x/policy",
+            "--episode-progress", "--tables-only", "--quiet"]
+    assert cli.stress_config(_parse("bench", "stress", *argv)) == stress.StressConfig(
+        out="D", methods=("dcbf", "apf"), maps=2, seed=5, episode_s=60.0, shard=(1, 4), configs=("N64_rho1_vrand",),
+        protocol="paper", panodp_checkpoint="runs/x/policy", episode_progress=True, tables_only=True, quiet=True)
+    assert stress.checkpoint_kwargs(cli.stress_config(_parse("bench", "stress", *argv))) == {
+        "panodp": {"checkpoint": "runs/x/policy"}}
+
+
+def test_stress_set_and_config_file_reach_the_config_and_flags_win(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("maps: 2\nmethods: [goal, orca]\nepisode_s: 30\n")
+    cfg = cli.stress_config(_parse("bench", "stress", "--config", str(path), "--set", "shard=[1, 2]",
+                                   "--set", "maps=4", "--quick"))
+    assert cfg == stress.StressConfig(quick=True, maps=4, methods=("goal", "orca"), episode_s=30.0, shard=(1, 2))
+    assert cli.stress_config(_parse("bench", "stress", "--set", "maps=4", "--maps", "3")).maps == 3
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["bench", "stress", "--set", "mapz=2"], r"StressConfig: unknown key\(s\) \['mapz'\]; allowed: \['configs'"),
+    (["bench", "stress", "--set", "maps=0"], r"StressConfig.maps: must be an integer >= 1 or null, got 0"),
+    (["bench", "stress", "--set", "maps=two"], r"StressConfig.maps: expected int, got 'two'"),
+    (["bench", "stress", "--methods", "goal,bogus"], r"StressConfig.methods: unknown controller\(s\) \['bogus'\]"),
+    (["bench", "stress", "--set", "protocol=v2"], r"StressConfig.protocol: unknown protocol 'v2'; allowed: v1, paper"),
+    (["bench", "stress", "--set", "shard=[2, 2]"], r"StressConfig.shard: must be \[K, N\] with 0 <= K < N"),
+    (["bench", "occlusion", "--set", "horizont=3"], r"OcclusionConfig: unknown key\(s\) \['horizont'\]"),
+    (["bench", "occlusion", "--set", "drones=0"], r"OcclusionConfig.drones: must be an integer >= 1 or null, got 0"),
+    (["bench", "occlusion", "--methods", "panodp,nope"],
+     r"OcclusionConfig.methods: unknown controller\(s\) \['nope'\]"),
+])
+def test_bad_study_options_are_refused_by_field_before_any_work(argv, message, monkeypatch, tmp_path, capsys):
+    def no_work(cfg):
+        raise AssertionError("the study ran")
+    monkeypatch.setattr(stress, "run", no_work)
+    monkeypatch.setattr(occlusion, "run", no_work)
+    assert cli.main(argv + ["--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"panodp bench {argv[1]}: error: ") and err.count("\n") == 1
+    import re
+    assert re.search(message, err), err
+    assert not (tmp_path / "o").exists()
+
+
+def test_occlusion_flags_map_onto_the_config_and_its_size():
+    cfg = cli.occlusion_config(_parse("bench", "occlusion", "--quick"))
+    assert cfg == occlusion.OcclusionConfig(quick=True) and cfg.size() == occlusion.QUICK_SIZE
+    assert cfg.out_dir == os.path.join("eval/results", "occlusion_quick") and cfg.method_names == ("panodp",)
+    assert cli.occlusion_config(_parse("bench", "occlusion")).size() == occlusion.OcclusionSize()
+    cfg = cli.occlusion_config(_parse("bench", "occlusion", "--methods", "goal,orca", "--seeds", "2", "--drones", "64",
+                                      "--horizon", "165", "--world-batch", "4", "--seed", "3", "--out", "D",
+                                      "--set", "dpd_checkpoint=p", "--tables-only", "--quiet"))
+    assert cfg == occlusion.OcclusionConfig(methods=("goal", "orca"), seeds=2, drones=64, horizon=165, world_batch=4,
+                                            seed=3, out="D", dpd_checkpoint="p", tables_only=True, quiet=True)
+    size = cfg.size()
+    assert (size.seeds, size.n_drones, size.horizon, size.world_batch, size.first_seed) == (2, 64, 165, 4, 3)
+    assert cfg.out_dir == "D" and stress.checkpoint_kwargs(cfg) == {"dpd": {"checkpoint": "p"}}
+
+
+def test_each_study_has_its_own_options(capsys):
+    for argv in (["bench", "occlusion", "--maps", "2"], ["bench", "stress", "--drones", "8"],
+                 ["bench", "occlusion", "--protocol", "paper"]):
+        with pytest.raises(SystemExit):
+            _parse(*argv)
+        assert "unrecognized arguments" in capsys.readouterr().err
 
 
 # ---------------------------------------------------------------------------------------------------------------

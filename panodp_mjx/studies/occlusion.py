@@ -1,7 +1,7 @@
 """Single-camera failure study and head-on veer direction (paper Sec. IV "Robustness to Single-Camera Failure").
 
-    panodp bench occlusion [--quick] [--out DIR] [--methods panodp]
-    python -m panodp_mjx.studies.bench occlusion [--quick] [--seeds S] [--drones N] [--horizon T] [--world-batch B] ...
+    panodp bench occlusion [--quick] [--out DIR] [--methods panodp] [--seeds S] [--drones N] [--horizon T] ...
+    panodp bench occlusion [--config FILE.yaml] [--set seeds=3 --set drones=64 ...]   (OcclusionConfig)
 
 Scene (our choice; the paper only says "10 seeds x 1024 drones, T = 165", "obstacles uniformly sampled across the
 arena" and "eight start-goal pairs mirror-symmetric about the longitudinal axis"): the **training-world
@@ -45,14 +45,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import sys
 import time
-from typing import Callable, Sequence
+from typing import Callable, Sequence, Tuple
 
 import numpy as np
 
 from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig
-from panodp_mjx.resources import LEARNED_CONTROLLERS
+from panodp_mjx.studies.stress import (DEFAULT_OUT, check_method_names, check_study_options, checkpoint_kwargs,
+                                      out_dir_for)
 
 DEFAULT_METHODS = ("panodp",)
 YAW_NAMES = {0: "front", 90: "left", 180: "back", 270: "right"}
@@ -60,7 +60,7 @@ MODES = ("multi", "single")
 
 
 @dataclasses.dataclass(frozen=True)
-class OcclusionConfig:
+class OcclusionSize:
     """Size of the study. n_drones per seed = worlds x drones_per_world; horizon T control steps (15 Hz)."""
 
     n_drones: int = 1024
@@ -79,7 +79,57 @@ class OcclusionConfig:
         return max(1, self.n_drones // self.drones_per_world)
 
 
-QUICK = OcclusionConfig(n_drones=16, horizon=45, seeds=2, world_batch=2)
+QUICK_SIZE = OcclusionSize(n_drones=16, horizon=45, seeds=2, world_batch=2)
+
+
+@dataclasses.dataclass(frozen=True)
+class OcclusionConfig:
+    """Options of `panodp bench occlusion` (`--config FILE.yaml`, `--set key=value` and the flags of the same names).
+
+    Attributes:
+      quick: the CPU smoke size (QUICK_SIZE) for every count left null.
+      out: results folder; the default eval/results gets the subfolder occlusion[_quick] (stress.out_dir_for).
+      methods: controller names (null: DEFAULT_METHODS).
+      seeds: number of seeds (null: 10; quick 2). drones: drones per seed (null: 1024; quick 16).
+      horizon: control steps T (null: 165; quick 45). world_batch: worlds per jitted call (null: 128; quick 2).
+      seed: first seed.
+      panodp_checkpoint, dpd_checkpoint: policy folder of the learned method (null: the shipped policy).
+      tables_only: only rewrite the summary, Markdown and plot from the folder's run files; nothing is computed.
+      quiet: no progress bars.
+    """
+
+    quick: bool = False
+    out: str = DEFAULT_OUT
+    methods: Tuple[str, ...] | None = None
+    seeds: int | None = None
+    drones: int | None = None
+    horizon: int | None = None
+    world_batch: int | None = None
+    seed: int = 0
+    panodp_checkpoint: str | None = None
+    dpd_checkpoint: str | None = None
+    tables_only: bool = False
+    quiet: bool = False
+
+    def __post_init__(self):
+        c = "OcclusionConfig"
+        check_study_options(self, c, ("seeds", "drones", "horizon", "world_batch"))
+        check_method_names(self.methods, c)
+
+    @property
+    def method_names(self) -> tuple[str, ...]:
+        return self.methods if self.methods is not None else DEFAULT_METHODS
+
+    @property
+    def out_dir(self) -> str:
+        return out_dir_for(self.out, "occlusion", self.quick)
+
+    def size(self) -> OcclusionSize:
+        """The study size: QUICK_SIZE or OcclusionSize() with the counts that are set."""
+        over = {"seeds": self.seeds, "horizon": self.horizon, "world_batch": self.world_batch,
+                "n_drones": self.drones, "first_seed": self.seed}
+        return dataclasses.replace(QUICK_SIZE if self.quick else OcclusionSize(),
+                                   **{k: v for k, v in over.items() if v is not None})
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -222,7 +272,7 @@ def mirror_y(tw, flip):
                       yaw=jnp.where(flip, -tw.yaw, tw.yaw))
 
 
-def sample_layouts(seed: int, cfg: OcclusionConfig, template_info):
+def sample_layouts(seed: int, cfg: OcclusionSize, template_info):
     """The W layouts of one seed: training worlds, each mirrored about the x axis with probability 1/2.
 
     The mirroring makes the scene distribution exactly left-right symmetric: the interleave pattern alone is not
@@ -250,7 +300,7 @@ def single_drone_layouts(tw):
                        side_distance=per_world(tw.side_distance))
 
 
-def make_batch_runner(controller, template, cfg: OcclusionConfig, failed_cams: tuple, record: bool):
+def make_batch_runner(controller, template, cfg: OcclusionSize, failed_cams: tuple, record: bool):
     """A jitted f(base_mx, tws (B worlds), keys (B,)) -> per-world results (violated, arrived, active[, traj])."""
     import jax
     from panodp_mjx import dynamics, env as env_lib, scene
@@ -281,7 +331,7 @@ def make_batch_runner(controller, template, cfg: OcclusionConfig, failed_cams: t
     return jax.jit(jax.vmap(one, in_axes=(None, 0, 0)))
 
 
-def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionConfig, veer: VeerConfig = VeerConfig(),
+def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionSize, veer: VeerConfig = VeerConfig(),
                   progress: Callable[[], None] | None = None) -> dict:
     """SR / arrival per seed (and the veer summary in multi mode) of one mode x camera condition."""
     import jax
@@ -334,7 +384,7 @@ def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionConfi
 # Study driver, tables, plot.
 
 
-def _signature(cfg: OcclusionConfig, veer: VeerConfig, policy: str | None = None) -> dict:
+def _signature(cfg: OcclusionSize, veer: VeerConfig, policy: str | None = None) -> dict:
     """What must match for a run file to count (`policy`: `jsonio.policy_digest` of a learned method's weights)."""
     sig = {"n_drones": cfg.n_drones, "drones_per_world": cfg.drones_per_world, "horizon": cfg.horizon,
            "seeds": cfg.seeds, "first_seed": cfg.first_seed, "max_obstacles": cfg.max_obstacles,
@@ -342,7 +392,7 @@ def _signature(cfg: OcclusionConfig, veer: VeerConfig, policy: str | None = None
     return {"policy": policy, **sig} if policy is not None else sig
 
 
-def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionConfig = OcclusionConfig(),
+def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionSize = OcclusionSize(),
               veer: VeerConfig = VeerConfig(), controllers: dict | None = None, controller_kwargs: dict | None = None,
               progress: bool = True, log: Callable[[str], None] = print, tables_only: bool = False) -> dict:
     """Runs every method x mode x camera condition not yet on disk; writes the summary, Markdown and PNG.
@@ -502,26 +552,13 @@ def plot(summary: dict, path: str) -> str:
     return path
 
 
-def main(a) -> int:
-    """`panodp bench occlusion` (a: which, quick, out, methods; optional seeds, drones, horizon, world_batch)."""
-    from panodp_mjx.studies.stress import out_dir_for, parse_methods
-    try:
-        methods = parse_methods(getattr(a, "methods", None), DEFAULT_METHODS)
-    except ValueError as e:
-        print(f"panodp bench occlusion: error: {e}", file=sys.stderr)
-        return 2
-    cfg = QUICK if getattr(a, "quick", False) else OcclusionConfig()
-    over = {k: getattr(a, k, None) for k in ("seeds", "horizon", "world_batch")}
-    over["n_drones"] = getattr(a, "drones", None)
-    over["first_seed"] = getattr(a, "seed", None)
-    cfg = dataclasses.replace(cfg, **{k: v for k, v in over.items() if v is not None})
-    out = out_dir_for(a, "occlusion")
-    kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in LEARNED_CONTROLLERS
-              if getattr(a, f"{m}_checkpoint", None)}
-    print(f"occlusion study: methods {', '.join(methods)}, {cfg.seeds} seeds x {cfg.n_worlds * cfg.drones_per_world} "
-          f"drones, T = {cfg.horizon}, out {out}")
-    summary = run_study(methods, out, cfg, controller_kwargs=kwargs, progress=not getattr(a, "quiet", False),
-                        tables_only=bool(getattr(a, "tables_only", False)))
+def run(cfg: OcclusionConfig) -> int:
+    """`panodp bench occlusion`: the study of `cfg` (or, with cfg.tables_only, its summary from the run files)."""
+    methods, size, out = list(cfg.method_names), cfg.size(), cfg.out_dir
+    print(f"occlusion study: methods {', '.join(methods)}, {size.seeds} seeds x "
+          f"{size.n_worlds * size.drones_per_world} drones, T = {size.horizon}, out {out}")
+    summary = run_study(methods, out, size, controller_kwargs=checkpoint_kwargs(cfg), progress=not cfg.quiet,
+                        tables_only=cfg.tables_only)
     if not summary["results"]:
         print("occlusion study: nothing ran (no available method; see the messages above). A trained policy is "
               "expected under assets/policies/<variant>/ or via --panodp-checkpoint.")

@@ -32,7 +32,7 @@ if sys.platform.startswith("linux") and not os.environ.get("DISPLAY") and "mujoc
 import dataclasses
 import math
 import subprocess
-from typing import Any, Sequence
+from typing import Any, Sequence, Tuple
 
 import jax
 import jax.numpy as jnp
@@ -43,7 +43,8 @@ from PIL import Image, ImageDraw, ImageFont
 from tqdm.auto import tqdm
 
 from panodp_mjx import dynamics, observation, panorama, quadrotor, raycast, sensing
-from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
+from panodp_mjx.config import (MAX_AGENTS, MAX_DENSITY, SENSOR_BACKENDS, STITCH_MODES, DynamicsConfig, EvalConfig,
+                               PanoramaConfig, SceneConfig, SensorConfig, _check, _check_finite)
 from panodp_mjx.errors import PanoDPError, SceneError
 from panodp_mjx.world import World, WorldInfo, drone_name, scene_info
 
@@ -65,6 +66,9 @@ FLOOR_CHECK_M = 2.0  # side of one floor check (m)
 QUALITY_SLICES, QUALITY_STACKS = 12, 6  # tessellation of round geoms in large render models (MuJoCo: 28, 16)
 COARSE_ABOVE_GEOMS = 1000
 SHADOW_SIZE = 2048  # shadow map (MuJoCo default 4096): software GL cost grows fast with it
+VIEWS = ("overhead", "chase")
+RENDER_LAYOUTS = ("circle-swap", "bamboo")
+MIN_FRAME_PX, MAX_FRAME_PX = 16, 8192
 
 
 class RenderError(PanoDPError):
@@ -76,8 +80,8 @@ class RenderError(PanoDPError):
 
 
 @dataclasses.dataclass(frozen=True)
-class RenderConfig:
-    """How to render an episode.
+class VideoConfig:
+    """How to render an episode's frames (RenderConfig.video; `--set video.KEY=VALUE`).
 
     Attributes:
       width, height: output frame size in pixels (rounded down to even numbers for MP4); the panorama strip is
@@ -105,7 +109,7 @@ class RenderConfig:
     agent: int = 0
     elevation_deg: float = -75.0
     trail_s: float = 2.0
-    pano_agents: tuple | None = None
+    pano_agents: Tuple[int, ...] | None = None
     drone_scale: float | None = None
     frusta: bool = False
     hold_s: float = 1.0
@@ -114,14 +118,34 @@ class RenderConfig:
     pano_every: int = 1
 
     def __post_init__(self):
-        if self.view not in ("overhead", "chase"):
-            raise RenderError(f"--view must be 'overhead' or 'chase', got {self.view!r}")
-        if self.width < 16 or self.height < 16:
-            raise RenderError(f"frame size {self.width}x{self.height} is too small (>= 16 x 16)")
-        if self.fps <= 0 or self.speedup <= 0:
-            raise RenderError("--fps and --speedup must be > 0")
-        if self.pano_every < 1 or self.msaa < 0:
-            raise RenderError("pano_every must be >= 1 and msaa >= 0")
+        c = "VideoConfig"
+        _check_finite(self, c)
+        _check(self.view in VIEWS, c, "view", f"{self.view!r} is not one of {', '.join(map(repr, VIEWS))}")
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            _check(_is_int(v) and MIN_FRAME_PX <= v <= MAX_FRAME_PX, c, name,
+                   f"must be an integer in [{MIN_FRAME_PX}, {MAX_FRAME_PX}] (pixels), got {v!r}")
+        _check(self.fps > 0, c, "fps", f"must be > 0, got {self.fps!r}")
+        _check(self.speedup > 0, c, "speedup", f"must be > 0, got {self.speedup!r}")
+        _check(_is_int(self.agent) and self.agent >= 0, c, "agent", f"must be an integer >= 0, got {self.agent!r}")
+        _check(-90.0 <= self.elevation_deg <= 90.0, c, "elevation_deg",
+               f"must lie in [-90, 90] (degrees), got {self.elevation_deg!r}")
+        _check(self.trail_s >= 0, c, "trail_s", f"must be >= 0 (s), got {self.trail_s!r}")
+        _check(self.pano_agents is None or all(_is_int(a) and a >= 0 for a in self.pano_agents), c, "pano_agents",
+               f"must be a list of drone indices >= 0 (or null), got {self.pano_agents!r}")
+        _check(self.drone_scale is None or self.drone_scale > 0, c, "drone_scale",
+               f"must be > 0 or null, got {self.drone_scale!r}")
+        _check(isinstance(self.frusta, bool), c, "frusta", f"must be true or false, got {self.frusta!r}")
+        _check(self.hold_s >= 0, c, "hold_s", f"must be >= 0 (s), got {self.hold_s!r}")
+        _check(_is_int(self.max_frames) and self.max_frames >= 0, c, "max_frames",
+               f"must be an integer >= 0 (0 = all), got {self.max_frames!r}")
+        _check(_is_int(self.msaa) and self.msaa >= 0, c, "msaa", f"must be an integer >= 0, got {self.msaa!r}")
+        _check(_is_int(self.pano_every) and self.pano_every >= 1, c, "pano_every",
+               f"must be an integer >= 1, got {self.pano_every!r}")
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -215,7 +239,7 @@ def rotation_to_quat(rot: np.ndarray) -> np.ndarray:
     return out.reshape(rot.shape[:-2] + (4,))
 
 
-def frame_samples(traj: Trajectory, cfg: RenderConfig, ctrl_dt: float) -> np.ndarray:
+def frame_samples(traj: Trajectory, cfg: VideoConfig, ctrl_dt: float) -> np.ndarray:
     """Trajectory sample index of every video frame (nearest sample at sim time = video time * speedup), plus
     hold_s of the last sample; cut to max_frames."""
     duration = traj.t[-1]
@@ -442,7 +466,7 @@ class RenderScene:
     Call `open` before `render`, `close` when done.
     """
 
-    def __init__(self, spec: mujoco.MjSpec, info: WorldInfo, cfg: RenderConfig, drone_scale: float):
+    def __init__(self, spec: mujoco.MjSpec, info: WorldInfo, cfg: VideoConfig, drone_scale: float):
         spec = mujoco.MjSpec.from_string(spec.to_xml())
         spec.visual.global_.offwidth = max(int(spec.visual.global_.offwidth), cfg.width)
         spec.visual.global_.offheight = max(int(spec.visual.global_.offheight), cfg.height)
@@ -621,7 +645,7 @@ class PanoramaProbe:
 # Cameras of the two views.
 
 
-def overhead_camera(info: WorldInfo, cfg: RenderConfig, fovy_deg: float, height_main: int) -> mujoco.MjvCamera:
+def overhead_camera(info: WorldInfo, cfg: VideoConfig, fovy_deg: float, height_main: int) -> mujoco.MjvCamera:
     """Free camera framing every start and goal (+ OVERHEAD_MARGIN_M) from cfg.elevation_deg."""
     pts = np.concatenate([info.start_w, info.goal_w])
     lo, hi = pts.min(0) - OVERHEAD_MARGIN_M, pts.max(0) + OVERHEAD_MARGIN_M
@@ -659,7 +683,7 @@ def chase_yaws(traj: Trajectory, agent: int) -> np.ndarray:
 # Whole episodes.
 
 
-def default_pano_agents(n: int, cfg: RenderConfig) -> tuple[int, ...]:
+def default_pano_agents(n: int, cfg: VideoConfig) -> tuple[int, ...]:
     """Drones shown in the strip: the chase agent, or 4 spread over the swarm (fewer for small swarms)."""
     if cfg.pano_agents is not None:
         return tuple(int(a) for a in cfg.pano_agents)
@@ -668,7 +692,7 @@ def default_pano_agents(n: int, cfg: RenderConfig) -> tuple[int, ...]:
     return tuple(sorted({int(i * n / min(4, n)) for i in range(min(4, n))}))
 
 
-def render_frames(world: World, traj: Trajectory, cfg: RenderConfig, title: str = "",
+def render_frames(world: World, traj: Trajectory, cfg: VideoConfig, title: str = "",
                   sensor: SensorConfig = SensorConfig(), pano: PanoramaConfig = PanoramaConfig(),
                   dyn: DynamicsConfig = DynamicsConfig(), progress: bool = True,
                   samples: Sequence[int] | None = None) -> list[np.ndarray]:
@@ -839,84 +863,149 @@ def _trajectory_result(path, z, names, world: World, meta: dict):
                          trajectory=steps)
 
 
-def config_from_args(a) -> RenderConfig:
-    pano_agents = None
-    if getattr(a, "pano_agents", None) is not None:
-        text = str(a.pano_agents).strip()
-        pano_agents = () if text in ("", "none") else tuple(int(x) for x in text.split(","))
-    elevation = getattr(a, "elevation", None)
-    return RenderConfig(width=a.width, height=a.height, fps=float(a.fps), speedup=float(getattr(a, "speedup", 1.0)),
-                        view=a.view, agent=a.agent,
-                        elevation_deg=RenderConfig.elevation_deg if elevation is None else float(elevation),
-                        trail_s=float(getattr(a, "trail_s", 2.0)), pano_agents=pano_agents,
-                        drone_scale=getattr(a, "drone_scale", None), frusta=bool(getattr(a, "frusta", False)),
-                        max_frames=int(getattr(a, "frames", 0) or 0),
-                        pano_every=int(getattr(a, "pano_every", 1) or 1))
+@dataclasses.dataclass(frozen=True)
+class RenderConfig:
+    """Options of `panodp render` (`--config FILE.yaml`, `--set key=value` and the flags of the same names).
+
+    Attributes:
+      layout, agents, density, seed, dynamic, obstacles: the generated scene (SceneConfig layout, n_agents, density,
+        seed, dynamic_fraction; obstacles: an MJCF file whose obstacle geoms are merged), unless `scene` is given.
+      scene: render this scene file instead of generating one.
+      allow_outside_includes: let the obstacles / scene file read include / file= paths outside their folder.
+      controller: controller name; checkpoint, camera_width, backend, stitch: its policy options
+        (controllers.base.POLICY_OPTIONS: learned controllers only, stitch panodp only; null: the policy's).
+      speed: drone speed, m/s (null: v ~ U(max_speed_mps)). episode_s: episode length, s (null: automatic).
+      video: how the frames are rendered (VideoConfig).
+      at: time (s) of the frame written for a .png `out` (null: half the episode).
+      out: output .mp4 / .gif / .png; required unless `save_trajectory` is given.
+      save_trajectory: also write the simulated episode (.npz) here. trajectory: render this saved episode instead
+        of simulating (same scene fields as when it was saved).
+    """
+
+    layout: str = "circle-swap"
+    agents: int = 16
+    density: float = 1.0
+    seed: int = 0
+    dynamic: float = 0.0
+    obstacles: str | None = None
+    scene: str | None = None
+    allow_outside_includes: bool = False
+    controller: str = "goal"
+    checkpoint: str | None = None
+    camera_width: int | None = None
+    backend: str | None = None
+    stitch: str | None = None
+    speed: float | None = 2.0
+    episode_s: float | None = None
+    video: VideoConfig = VideoConfig()
+    at: float | None = None
+    out: str | None = None
+    save_trajectory: str | None = None
+    trajectory: str | None = None
+
+    def __post_init__(self):
+        from panodp_mjx.controllers.base import CONTROLLER_NAMES, policy_kwargs
+        c = "RenderConfig"
+        _check_finite(self, c)
+        _check(self.layout in RENDER_LAYOUTS, c, "layout",
+               f"{self.layout!r} is not one of {', '.join(map(repr, RENDER_LAYOUTS))}")
+        _check(_is_int(self.agents) and 1 <= self.agents <= MAX_AGENTS, c, "agents",
+               f"must be an integer in [1, {MAX_AGENTS}], got {self.agents!r}")
+        _check(0 <= self.density <= MAX_DENSITY, c, "density",
+               f"must lie in [0, {MAX_DENSITY:g}], got {self.density!r}")
+        _check(_is_int(self.seed) and self.seed >= 0, c, "seed", f"must be an integer >= 0, got {self.seed!r}")
+        _check(0 <= self.dynamic <= 1, c, "dynamic", f"must lie in [0, 1], got {self.dynamic!r}")
+        _check(self.controller in CONTROLLER_NAMES, c, "controller",
+               f"unknown controller {self.controller!r}; allowed: {', '.join(CONTROLLER_NAMES)}")
+        _check(self.camera_width is None or (_is_int(self.camera_width) and self.camera_width >= 1), c,
+               "camera_width", f"must be an integer >= 1 or null, got {self.camera_width!r}")
+        _check(self.backend is None or self.backend in SENSOR_BACKENDS, c, "backend",
+               f"{self.backend!r} is not one of {', '.join(map(repr, SENSOR_BACKENDS))}")
+        _check(self.stitch is None or self.stitch in STITCH_MODES, c, "stitch",
+               f"{self.stitch!r} is not one of {', '.join(map(repr, STITCH_MODES))}")
+        policy_kwargs(self.controller, self._policy_options(), name=lambda key: f"{c}.{key}:")
+        _check(self.speed is None or self.speed > 0, c, "speed", f"must be > 0 (m/s) or null, got {self.speed!r}")
+        _check(self.episode_s is None or self.episode_s > 0, c, "episode_s",
+               f"must be > 0 (s) or null, got {self.episode_s!r}")
+        _check(self.at is None or self.at >= 0, c, "at", f"must be >= 0 (s) or null, got {self.at!r}")
+        for name in ("obstacles", "scene", "out", "save_trajectory", "trajectory", "checkpoint"):
+            v = getattr(self, name)
+            _check(v is None or (isinstance(v, str) and v != ""), c, name, f"must be a path or null, got {v!r}")
+        _check(isinstance(self.allow_outside_includes, bool), c, "allow_outside_includes",
+               f"must be true or false, got {self.allow_outside_includes!r}")
+
+    def _policy_options(self) -> dict:
+        return {"checkpoint": self.checkpoint, "camera_width": self.camera_width, "backend": self.backend,
+                "stitch": self.stitch}
+
+    def controller_kwargs(self) -> dict:
+        """`controllers.make` keywords of the policy options that are set."""
+        from panodp_mjx.controllers.base import policy_kwargs
+        return policy_kwargs(self.controller, self._policy_options())
 
 
-def main(a, controller_kwargs: dict | None = None) -> int:
-    """`panodp render` (argparse namespace of cli.py's render sub-parser; `controller_kwargs` from
-    cli.controller_kwargs: the checked --checkpoint / --camera-width / --stitch)."""
+def run(cfg: RenderConfig) -> int:
+    """`panodp render`: simulates (or loads) the episode of `cfg`, then writes its video / picture / trajectory."""
     import time
     from panodp_mjx.studies.episode import controller_sensor
-    from panodp_mjx import layouts
+    from panodp_mjx import layouts, mjcf_input
     from panodp_mjx.controllers import make
 
-    cfg = config_from_args(a)
-    dyn, gust, layout = DynamicsConfig(), None, a.layout
-    if a.scene:
-        world = load_scene_world(a.scene)
-        layout = os.path.basename(a.scene)
+    video = cfg.video
+    dyn, gust, layout = DynamicsConfig(), None, cfg.layout
+    if cfg.scene:
+        world = load_scene_world(mjcf_input.allow_outside(cfg.scene, cfg.allow_outside_includes))
+        layout = os.path.basename(cfg.scene)
     else:
-        scfg = SceneConfig(layout=a.layout, n_agents=a.agents, density=a.density, seed=a.seed,
-                           dynamic_fraction=a.dynamic)
-        world = layouts.make_scene(scfg, dyn, obstacles_xml=a.obstacles)
-        if a.layout == "bamboo":
+        scfg = SceneConfig(layout=cfg.layout, n_agents=cfg.agents, density=cfg.density, seed=cfg.seed,
+                           dynamic_fraction=cfg.dynamic)
+        world = layouts.make_scene(scfg, dyn, obstacles_xml=mjcf_input.allow_outside(cfg.obstacles,
+                                                                                    cfg.allow_outside_includes))
+        if cfg.layout == "bamboo":
             from panodp_mjx import bamboo
-            gust = bamboo.make_gust(scfg, a.seed)
-    kwargs = dict(controller_kwargs or {})
-    controller = make(a.controller, **kwargs)
-    ev = EvalConfig(speed_mps=a.speed, episode_s=a.episode_s)
-    meta = {"scene": a.scene, "layout": a.layout, "agents": world.info.n_drones, "density": a.density,
-            "seed": a.seed, "dynamic": a.dynamic, "obstacles": a.obstacles, "controller": a.controller,
-            "checkpoint": a.checkpoint, "speed": a.speed, "episode_s": a.episode_s,
+            gust = bamboo.make_gust(scfg, cfg.seed)
+    kwargs = cfg.controller_kwargs()
+    controller = make(cfg.controller, **kwargs)
+    ev = EvalConfig(speed_mps=cfg.speed, episode_s=cfg.episode_s)
+    meta = {"scene": cfg.scene, "layout": cfg.layout, "agents": world.info.n_drones, "density": cfg.density,
+            "seed": cfg.seed, "dynamic": cfg.dynamic, "obstacles": cfg.obstacles, "controller": cfg.controller,
+            "checkpoint": cfg.checkpoint, "speed": cfg.speed, "episode_s": cfg.episode_s,
             "camera_width": kwargs.get("camera_width"), "stitch": kwargs.get("stitch")}
     t0 = time.perf_counter()
-    if getattr(a, "trajectory", None):
-        res = load_trajectory(a.trajectory, world, meta)
+    if cfg.trajectory:
+        res = load_trajectory(cfg.trajectory, world, meta)
     else:
-        res = simulate(world, controller, a.seed, dyn, ev, gust)
+        res = simulate(world, controller, cfg.seed, dyn, ev, gust)
     t_sim = time.perf_counter() - t0
-    if getattr(a, "save_trajectory", None):
-        save_trajectory(a.save_trajectory, res, meta)
-        print(f"wrote {a.save_trajectory}: {res.steps} steps, simulate {t_sim:.1f} s "
+    if cfg.save_trajectory:
+        save_trajectory(cfg.save_trajectory, res, meta)
+        print(f"wrote {cfg.save_trajectory}: {res.steps} steps, simulate {t_sim:.1f} s "
               f"(SR {100 * res.metrics['sr']:.1f} %)")
-        if not a.out:
+        if not cfg.out:
             return 0
-    if not a.out:
+    if not cfg.out:
         raise RenderError("--out is required unless --save-trajectory is given")
     traj = Trajectory.from_steps(world.info, res.trajectory, dyn)
     sensor = controller_sensor(controller) or SensorConfig()
     pano = getattr(controller, "pano", None) or PanoramaConfig()
-    title = f"{a.controller}  N={world.info.n_drones}  {layout}"
+    title = f"{cfg.controller}  N={world.info.n_drones}  {layout}"
     samples = None
-    if a.out.lower().endswith(".png"):
-        at = getattr(a, "at", None)
-        t_at = 0.5 * traj.t[-1] if at is None else float(at)
+    if cfg.out.lower().endswith(".png"):
+        t_at = 0.5 * traj.t[-1] if cfg.at is None else float(cfg.at)
         samples = [int(np.clip(round(t_at / dyn.ctrl_dt), 0, traj.n_samples - 1))]
     t1 = time.perf_counter()
-    frames = render_frames(world, traj, cfg, title, sensor if sensor.n_cams > 1 else SensorConfig(), pano, dyn,
+    frames = render_frames(world, traj, video, title, sensor if sensor.n_cams > 1 else SensorConfig(), pano, dyn,
                            samples=samples)
-    write_frames(frames, a.out, cfg.fps)
+    write_frames(frames, cfg.out, video.fps)
     t_render = time.perf_counter() - t1
     m = res.metrics
-    print(f"wrote {a.out}: {len(frames)} frame(s) {frames[0].shape[1]}x{frames[0].shape[0]}; episode "
+    print(f"wrote {cfg.out}: {len(frames)} frame(s) {frames[0].shape[1]}x{frames[0].shape[0]}; episode "
           f"{traj.t[-1]:.1f} s, SR {100 * m['sr']:.1f} %, arrival {100 * m['arrival']:.1f} %; "
-          + (f"trajectory from {a.trajectory} (simulated in {res.wall_s:.1f} s there)"
-             if getattr(a, "trajectory", None) else f"simulate {t_sim:.1f} s") + f", render {t_render:.1f} s")
+          + (f"trajectory from {cfg.trajectory} (simulated in {res.wall_s:.1f} s there)"
+             if cfg.trajectory else f"simulate {t_sim:.1f} s") + f", render {t_render:.1f} s")
     return 0
 
 
-__all__ = ["RenderConfig", "Trajectory", "CameraPose", "RenderScene", "PanoramaProbe", "render_frames",
-           "write_frames", "overlay_frame", "draw_collision_marks", "replay_thrust", "frame_samples", "main",
+__all__ = ["RenderConfig", "VideoConfig", "Trajectory", "CameraPose", "RenderScene", "PanoramaProbe", "render_frames",
+           "write_frames", "overlay_frame", "draw_collision_marks", "replay_thrust", "frame_samples", "run",
            "gl_backend_available", "RenderError"]

@@ -1,7 +1,7 @@
 """Circle-swap stress-test benchmark (paper Sec. IV "Stress-Test Evaluation", Tab. stress-test).
 
-    panodp bench stress [--quick] [--out DIR] [--methods a,b,...]
-    python -m panodp_mjx.studies.bench stress [--quick] [--out DIR] [--methods ...] [--maps M] [--episode-s S] [--shard K/N]
+    panodp bench stress [--quick] [--out DIR] [--methods a,b,...] [--maps M] [--episode-s S] [--shard K/N] ...
+    panodp bench stress [--config FILE.yaml] [--set maps=2 --set configs=[N64_rho1_vrand] ...]   (StressConfig)
 
 Three sweeps (docs/STRESS-BENCHMARK.md "Sweeps"), each configuration on `maps` independently generated maps with
 scene seeds seed, seed + 1, ... (default 0, 1, 2). The map of a configuration depends only on (seed, N, rho_obs), so
@@ -35,17 +35,16 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import sys
 import time
 import traceback
-from typing import Callable, Sequence
+from typing import Callable, Sequence, Tuple
 
 import numpy as np
 
 from panodp_mjx.studies import tables
 from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES, Protocol, get_protocol
 from panodp_mjx import jsonio
-from panodp_mjx.config import ConfigError, DynamicsConfig, EvalConfig
+from panodp_mjx.config import DynamicsConfig, EvalConfig, _check, _check_finite
 from panodp_mjx.provenance import device_kind, now, today, versions
 
 PAPER_METHODS = ("panodp", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "dpd")
@@ -393,84 +392,147 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
     return summary
 
 
-def parse_methods(s: str | None, default: Sequence[str]) -> list[str]:
+def check_method_names(methods, cls: str) -> None:
+    """Refuses an empty method list or a name that is not a registered controller, naming `cls`.methods."""
     from panodp_mjx.controllers.base import CONTROLLER_NAMES
-    if not s:
-        return list(default)
-    names = [x.strip() for x in s.split(",") if x.strip()]
-    bad = [n for n in names if n not in CONTROLLER_NAMES]
-    if bad:
-        raise ValueError(f"--methods: unknown controller(s) {bad}; choose from {', '.join(CONTROLLER_NAMES)}")
-    return names
+    if methods is None:
+        return
+    _check(isinstance(methods, tuple) and len(methods) > 0 and all(isinstance(m, str) for m in methods), cls,
+           "methods", f"must be a non-empty list of controller names, got {methods!r}")
+    bad = [m for m in methods if m not in CONTROLLER_NAMES]
+    _check(not bad, cls, "methods", f"unknown controller(s) {bad}; allowed: {', '.join(CONTROLLER_NAMES)}")
 
 
-def parse_configs(s: str | None, panels) -> list[str] | None:
-    """--configs KEY,KEY,...: configuration keys of `panels` (None = all); unknown keys are refused by name."""
-    if not s:
-        return None
-    keys = [x.strip() for x in s.split(",") if x.strip()]
-    allowed = [c.key for c in unique_configs(panels)]
-    bad = [k for k in keys if k not in allowed]
-    if bad:
-        raise ValueError(f"--configs: unknown configuration(s) {bad}; choose from {', '.join(allowed)}")
-    return keys
+def check_study_options(cfg, cls: str, counts: Sequence[str]) -> None:
+    """The options the stress and occlusion configs share: out, seed, checkpoints, flags, and `counts` (int >= 1 or
+    None), each refused by field name."""
+    _check(isinstance(cfg.out, str) and cfg.out.strip() != "", cls, "out", f"must be a folder name, got {cfg.out!r}")
+    _check(_is_int(cfg.seed) and cfg.seed >= 0, cls, "seed", f"must be an integer >= 0, got {cfg.seed!r}")
+    for name in counts:
+        v = getattr(cfg, name)
+        _check(v is None or (_is_int(v) and v >= 1), cls, name, f"must be an integer >= 1 or null, got {v!r}")
+    for m in LEARNED_METHODS:
+        v = getattr(cfg, f"{m}_checkpoint")
+        _check(v is None or (isinstance(v, str) and v != ""), cls, f"{m}_checkpoint",
+               f"must be a policy folder or null, got {v!r}")
+    for name in ("quick", "tables_only", "quiet"):
+        _check(isinstance(getattr(cfg, name), bool), cls, name, f"must be true or false, got {getattr(cfg, name)!r}")
 
 
-def _parse_shard(s: str | None) -> tuple[int, int]:
-    if not s:
-        return 0, 1
-    k, n = (int(x) for x in s.split("/"))
-    if not 0 <= k < n:
-        raise ValueError(f"--shard: need K/N with 0 <= K < N, got {s!r}")
-    return k, n
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
 
 
-def out_dir_for(a, name: str) -> str:
-    """--out as given, except that the parser default eval/results gets a per-study subfolder (with a
-    `_<protocol>` suffix for any protocol but v1, so the default folders of two protocols never mix)."""
-    out = getattr(a, "out", None) or DEFAULT_OUT
+def checkpoint_kwargs(cfg) -> dict:
+    """{learned method: {"checkpoint": DIR}} from a study config's `<method>_checkpoint` fields that are set."""
+    return {m: {"checkpoint": getattr(cfg, f"{m}_checkpoint")} for m in LEARNED_METHODS
+            if getattr(cfg, f"{m}_checkpoint") is not None}
+
+
+def out_dir_for(out: str, name: str, quick: bool = False, protocol: str = DEFAULT_PROTOCOL) -> str:
+    """`out` as given, except that the default eval/results gets a per-study subfolder `<name>[_<protocol>][_quick]`
+    (the protocol suffix for a stress sweep of any protocol but v1, so the default folders of two protocols never
+    mix)."""
     if os.path.normpath(out) == os.path.normpath(DEFAULT_OUT):
-        proto = getattr(a, "protocol", None) or DEFAULT_PROTOCOL
-        suffix = "" if proto == "v1" or name != "stress" else f"_{proto}"
-        out = os.path.join(out, name + suffix + ("_quick" if getattr(a, "quick", False) else ""))
+        suffix = "" if protocol == "v1" or name != "stress" else f"_{protocol}"
+        out = os.path.join(out, name + suffix + ("_quick" if quick else ""))
     return out
 
 
-def stress_main(a) -> int:
-    quick = bool(getattr(a, "quick", False))
-    panels = quick_panels() if quick else paper_panels()
-    try:
-        methods = parse_methods(getattr(a, "methods", None), QUICK_METHODS if quick else ALL_METHODS)
-        shard = _parse_shard(getattr(a, "shard", None))
-        only = parse_configs(getattr(a, "configs", None), panels)
-        protocol = get_protocol(getattr(a, "protocol", None))
-    except (ValueError, ConfigError) as e:
-        print(f"panodp bench stress: error: {e}", file=sys.stderr)
-        return 2
-    maps = getattr(a, "maps", None) or (1 if quick else 3)
-    episode_s = getattr(a, "episode_s", None) or (QUICK_EPISODE_S if quick else None)
-    ev = protocol.eval_config(episode_s=episode_s)
-    out = out_dir_for(a, "stress")
-    kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in LEARNED_METHODS
-              if getattr(a, f"{m}_checkpoint", None)}
-    if getattr(a, "tables_only", False):
+@dataclasses.dataclass(frozen=True)
+class StressConfig:
+    """Options of `panodp bench stress` (`--config FILE.yaml`, `--set key=value` and the flags of the same names).
+
+    Attributes:
+      quick: the CPU smoke subset (quick_panels; QUICK_METHODS, one map, QUICK_EPISODE_S episodes by default).
+      out: results folder; the default eval/results gets a per-study subfolder (out_dir_for).
+      methods: controller names (null: ALL_METHODS; quick: QUICK_METHODS).
+      maps: maps per configuration (null: 3; quick 1); map m has scene / episode seed seed + m.
+      seed: first scene seed.
+      episode_s: episode length, s (null: the protocol's automatic length; quick QUICK_EPISODE_S).
+      shard: (K, N): run every N-th run of the run list starting at K (parallel processes on one folder).
+      configs: only these configuration keys, e.g. [N64_rho1_vrand] (null: all of the panels).
+      protocol: stress-test protocol (studies/protocol.py PROTOCOL_NAMES).
+      panodp_checkpoint, dpd_checkpoint: policy folder of the learned method (null: the shipped policy).
+      episode_progress: per-episode progress bars.
+      tables_only: only (re)write the tables from the run files in the folder; nothing is computed.
+      quiet: no progress bars.
+    """
+
+    quick: bool = False
+    out: str = DEFAULT_OUT
+    methods: Tuple[str, ...] | None = None
+    maps: int | None = None
+    seed: int = 0
+    episode_s: float | None = None
+    shard: Tuple[int, int] = (0, 1)
+    configs: Tuple[str, ...] | None = None
+    protocol: str = DEFAULT_PROTOCOL
+    panodp_checkpoint: str | None = None
+    dpd_checkpoint: str | None = None
+    episode_progress: bool = False
+    tables_only: bool = False
+    quiet: bool = False
+
+    def __post_init__(self):
+        c = "StressConfig"
+        _check_finite(self, c)
+        check_study_options(self, c, ("maps",))
+        check_method_names(self.methods, c)
+        _check(self.episode_s is None or (isinstance(self.episode_s, (int, float)) and self.episode_s > 0), c,
+               "episode_s", f"must be > 0 (s) or null, got {self.episode_s!r}")
+        _check(len(self.shard) == 2 and all(_is_int(x) for x in self.shard) and 0 <= self.shard[0] < self.shard[1],
+               c, "shard", f"must be [K, N] with 0 <= K < N, got {self.shard!r}")
+        _check(self.protocol in PROTOCOL_NAMES, c, "protocol",
+               f"unknown protocol {self.protocol!r}; allowed: {', '.join(PROTOCOL_NAMES)}")
+        _check(isinstance(self.episode_progress, bool), c, "episode_progress",
+               f"must be true or false, got {self.episode_progress!r}")
+        if self.configs is not None:
+            allowed = [k.key for k in unique_configs(self.panels())]
+            bad = [k for k in self.configs if k not in allowed]
+            _check(not bad, c, "configs", f"unknown configuration(s) {bad}"
+                   f"{' of the quick panels' if self.quick else ''}; allowed: {', '.join(allowed)}")
+
+    def panels(self) -> list[tuple[str, tables.Panel, list[RunConfig]]]:
+        return quick_panels() if self.quick else paper_panels()
+
+    @property
+    def method_names(self) -> tuple[str, ...]:
+        return self.methods if self.methods is not None else QUICK_METHODS if self.quick else ALL_METHODS
+
+    @property
+    def n_maps(self) -> int:
+        return self.maps if self.maps is not None else 1 if self.quick else 3
+
+    @property
+    def episode_length_s(self) -> float | None:
+        return self.episode_s if self.episode_s is not None else QUICK_EPISODE_S if self.quick else None
+
+    @property
+    def out_dir(self) -> str:
+        return out_dir_for(self.out, "stress", self.quick, self.protocol)
+
+    @property
+    def title(self) -> str:
+        return "Stress test (circle swap)" + (" — quick CPU smoke subset, not a result" if self.quick else "")
+
+
+def run(cfg: StressConfig) -> int:
+    """`panodp bench stress`: the sweep of `cfg` (or, with cfg.tables_only, its tables); 1 if a run failed."""
+    panels, methods, out = cfg.panels(), list(cfg.method_names), cfg.out_dir
+    protocol = get_protocol(cfg.protocol)
+    ev = protocol.eval_config(episode_s=cfg.episode_length_s)
+    kwargs = checkpoint_kwargs(cfg)
+    if cfg.tables_only:
         md, tex = write_tables(out, panels, methods, _read_json(os.path.join(out, "stress_summary.json")),
-                               title="Stress test (circle swap)" + (" — quick CPU smoke subset, not a result"
-                                                                     if quick else ""), controller_kwargs=kwargs,
-                               protocol=protocol.name)
+                               title=cfg.title, controller_kwargs=kwargs, protocol=protocol.name)
         print(f"wrote {md} and {tex} from the run files in {out}")
         return 0
+    episode_s = cfg.episode_length_s
     print(f"stress test (protocol {protocol.name}): {len(unique_configs(panels))} configurations x "
-          f"{len(methods)} methods, {maps} map(s), "
+          f"{len(methods)} methods, {cfg.n_maps} map(s), "
           f"episode {'auto' if episode_s is None else f'{episode_s:g} s'}, device {device_kind()}, out {out}")
-    summary = run_sweep(panels, methods, out, maps=maps, seed=getattr(a, "seed", None) or 0, ev=ev,
-                        controller_kwargs=kwargs, progress=not getattr(a, "quiet", False),
-                        episode_progress=getattr(a, "episode_progress", False), shard=shard, only=only,
-                        protocol=protocol,
-                        title="Stress test (circle swap)" + (" — quick CPU smoke subset, not a result" if quick else ""))
+    summary = run_sweep(panels, methods, out, maps=cfg.n_maps, seed=cfg.seed, ev=ev, controller_kwargs=kwargs,
+                        progress=not cfg.quiet, episode_progress=cfg.episode_progress, shard=tuple(cfg.shard),
+                        only=cfg.configs, protocol=protocol, title=cfg.title)
     return 1 if summary["failed"] else 0
-
-
-def main(a) -> int:
-    """`panodp bench stress` (a = parsed args: quick, out, methods, ...; `studies/bench.py` dispatches to it)."""
-    return stress_main(a)
