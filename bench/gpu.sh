@@ -85,14 +85,14 @@ task_stress() {
   t0=$(date +%s); ls $D/runs/*.json 2>/dev/null | wc -l > $O/stress_runs_before.txt
   n=$(echo $M | tr ',' '\n' | wc -l)
   for k in $(seq 0 $((n - 1))); do
-    timeout -s INT ${T:-480} python3 -m panodp_mjx.studies.bench stress --out $D --methods $M --shard $k/$n --quiet \
+    timeout -s INT ${T:-480} python3 -m panodp_mjx.cli bench stress --out $D --methods $M --shard $k/$n --quiet \
       ${CONFIGS:+--configs $CONFIGS} > $O/stress_shard$k.log 2>&1 &
   done
   wait
   echo "sweep wall $(( $(date +%s) - t0 )) s for methods $M, ${CONFIGS:-all} configs," \
     "$(cat $O/stress_runs_before.txt) run files before, $(ls $D/runs/*.json | wc -l) after" \
     "($(nvidia-smi --query-gpu=name --format=csv,noheader), $(date -u +%F))" | tee -a $D/sweep_wall.txt
-  python3 -m panodp_mjx.studies.bench stress --out $D --methods $M --tables-only 2>&1 | grep -v -i warp | tail -3
+  python3 -m panodp_mjx.cli bench stress --out $D --methods $M --tables-only 2>&1 | grep -v -i warp | tail -3
   [ "$D" = "$O/stress" ] || cp -r $D/. $O/stress/
   grep -h "SR\|FAILED" $O/stress_shard*.log | grep -v -i warp | tail -40
 }
@@ -108,11 +108,11 @@ task_occlusion() {
   study="--seeds ${SEEDS:-10} --drones ${DRONES:-1024} --horizon 165 --out $O/occlusion --quiet"
   t0=$(date +%s)
   for m in $(echo $M | tr ',' ' '); do
-    timeout -s INT ${T:-480} python3 -m panodp_mjx.studies.bench occlusion --methods $m $study > $O/occlusion_$m.log 2>&1 &
+    timeout -s INT ${T:-480} python3 -m panodp_mjx.cli bench occlusion --methods $m $study > $O/occlusion_$m.log 2>&1 &
   done
   wait
   # the per-method processes each wrote the summary of their own method; one pass over the run files rewrites it
-  python3 -m panodp_mjx.studies.bench occlusion --tables-only --methods $M $study > $O/occlusion_summary.log 2>&1
+  python3 -m panodp_mjx.cli bench occlusion --tables-only --methods $M $study > $O/occlusion_summary.log 2>&1
   echo "occlusion wall $(( $(date +%s) - t0 )) s ($(nvidia-smi --query-gpu=name --format=csv,noheader)," \
     "$(date -u +%F))" | tee $O/occlusion_wall.txt
   grep -v -i warp $O/occlusion_summary.log | tail -30
