@@ -201,7 +201,8 @@ task_kernel() {
 #   for loops: CUDA graphs), cbunroll (cmdbuf with XLA unrolling the loops inside the graphs) and '+'-joined
 #   combinations (policy+unroll+cmdbuf). B, H: batch and horizon (default 1024, 165). PROFILE=1 (default) first traces
 #   one base iteration with XLA's optimized-HLO dump and attributes every kernel to its named scope
-#   (bench/profile_scopes.py); the dump itself stays on the machine.
+#   (bench/profile_scopes.py); the dump itself stays on the machine. BIG="512 4096" then times the control steps of
+#   one circle-swap world of that many drones (bench_step.py --layout big, T_BIG seconds each).
 CMDBUF="--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL"
 CBUNROLL="$CMDBUF --xla_gpu_command_buffer_unroll_loops=true"
 task_iteration() {
@@ -219,6 +220,10 @@ task_iteration() {
     case "+$v+" in *+cmdbuf+*) flags="$flags $CMDBUF" ;; *+cbunroll+*) flags="$flags $CBUNROLL" ;; esac
     XLA_FLAGS="$flags" q ${T_VAR:-80} python3 bench/bench_train.py --batch ${B:-1024} --horizon ${H:-165} --iters 2 \
       --backend kernel $args --json $O/iter_$v.json
+  done
+  for n in $BIG; do  # BIG="512 4096": control steps/s (and compile time) of one circle-swap world of n drones
+    q ${T_BIG:-120} python3 bench/bench_step.py --layout big --agents $n --steps 20 --backend kernel \
+      --json $O/step_big$n.json
   done
   date -u +%FT%T | tee -a $O/log.txt
 }
