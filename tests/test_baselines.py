@@ -140,3 +140,56 @@ def test_degenerate_sizes_one_drone_no_obstacles():
         c = make(name)
         _, a = jax.jit(c.act)(c.init(1, jax.random.PRNGKey(0)), obs, jax.random.PRNGKey(1))
         assert a.shape == (1, 3) and np.all(np.isfinite(np.asarray(a))) and float(a[0, 0]) > 0.5
+
+
+def test_frozen_defaults_and_tuned_variants():
+    """Issue #17 item 4: `<name>` = literature / default set, `<name>_tuned` = the settings chosen on reported maps."""
+    from panodp_mjx.baselines import PLANNER_NAMES, TUNED, TUNED_NAMES, base_name
+    from panodp_mjx.config import EvalConfig
+    assert set(TUNED) == set(BASELINES) and TUNED_NAMES == tuple(f"{n}_tuned" for n in BASELINES)
+    assert TUNED_NAMES == tuple(n for n in CONTROLLER_NAMES if n.endswith("_tuned"))  # one list, checked
+    assert set(PLANNER_NAMES) <= set(CONTROLLER_NAMES)
+    for name in NAMES:
+        frozen, tuned = make(name), make(name + "_tuned")
+        assert type(tuned) is type(frozen) and tuned.name == name + "_tuned" and base_name(tuned.name) == name
+        assert frozen.floor_guard is False and tuned.floor_guard is True  # no cited law has a floor term
+        diff = {k for k, v in dataclasses.asdict(frozen).items() if dataclasses.asdict(tuned)[k] != v}
+        assert "name" in diff and diff <= set(TUNED[name]) | {"name"}, (name, diff)  # only the tuned fields differ
+        for k, v in TUNED[name].items():
+            assert getattr(tuned, k) == v
+        # the paper's privilege: one sensing radius r_s = 24 m for every planner, frozen or tuned
+        assert frozen.r_sense == tuned.r_sense == C.R_SENSE == EvalConfig().neighbour_radius_m == 24.0
+    # D-CBF / CBF-AF: the GCBF+ dec_share_cbf rates (inner 3, outer 1 /s) frozen; 3, 3 /s tuned
+    for name in ("dcbf", "cbfaf"):
+        assert (make(name).alpha1, make(name).alpha2) == (3.0, 1.0)
+        assert (make(name + "_tuned").alpha1, make(name + "_tuned").alpha2) == (3.0, 3.0)
+    assert make("dcbf_tuned", alpha2=2.0).alpha2 == 2.0  # overrides still apply on top of either set
+    assert base_name("dcbf") == "dcbf" and base_name("panodp") == "panodp"
+
+
+def test_floor_guard_only_when_switched_on():
+    obs = Observation(jnp.zeros((1, 10)), jnp.zeros(1), jnp.array([[0.0, 0.0, 0.5]]), jnp.array([[0.0, 0.0, -1.0]]),
+                      jnp.array([[5.0, 0.0, 0.5]]), jnp.full(1, 2.0), jnp.full(1, 0.15), jnp.ones(1, bool),
+                      ObstacleState(jnp.zeros((0, 3)), jnp.zeros((0, 3)), jnp.zeros((0,))), 0.0)
+    a_net = jnp.array([[0.0, 0.0, -3.0]])  # diving towards the floor 0.35 m below the proxy sphere
+    off = np.asarray(C.command(a_net, obs))
+    on = np.asarray(C.command(a_net, obs, floor=True))
+    np.testing.assert_allclose(off, np.asarray(a_net + C.DRAG * obs.vel_w), atol=1e-6)  # literature law unchanged
+    assert on[0, 2] > off[0, 2] + 1.0  # the barrier raises a_z
+
+
+def test_docs_name_every_frozen_parameter_and_tuned_row():
+    import os
+    from panodp_mjx.baselines import TUNED
+    doc = open(os.path.join(os.path.dirname(__file__), "..", "docs", "BASELINES.md")).read()
+    frozen = doc[doc.index("## Frozen baselines"):]
+    skip = {"name", "needs_panorama", "privileged", "a_max", "drag", "ctrl_dt", "qp_iters"}
+    for name, cls in BASELINES.items():
+        assert f"`{name}_tuned`" in frozen, name
+        section = frozen[frozen.index(f"### `{name}`"):]
+        section = section[:section.index("\n### ", 1)] if "\n### " in section[1:] else section
+        for f in dataclasses.fields(cls):
+            if f.name not in skip:
+                assert f"`{f.name}`" in section, (name, f.name)
+        for k in TUNED[name]:
+            assert f"`{k}`" in section, (name, k)

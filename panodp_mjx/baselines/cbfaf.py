@@ -43,13 +43,13 @@ def acceleration_field(obs: Observation, k_a: float) -> jax.Array:
 class CBFAF(C.Planner):
     """CBF-AF parameters (values and reasons in docs/BASELINES.md).
 
-    alpha1, alpha2: nominal HOCBF rates (1/s), as D-CBF. p_omega: cost of moving a decay multiplier omega_k away
+    alpha1, alpha2: nominal HOCBF rates (1/s), as D-CBF (frozen 3, 1; `cbfaf_tuned` 3, 3). p_omega: cost of moving a decay multiplier omega_k away
       from 1, in (m/s^2)^2 per unit^2 (normalised rows): small = aggressive (late braking), large = plain HOCBF.
     k_a: acceleration-field tracking gain (1/s). Others as D-CBF.
     """
 
     alpha1: float = 3.0
-    alpha2: float = 3.0
+    alpha2: float = 1.0
     p_omega: float = 10.0
     alpha_v: float = 2.0
     margin: float = 0.1
@@ -79,4 +79,4 @@ class CBFAF(C.Planner):
         rho_k = self.rho * self.p_omega / (self.p_omega + self.rho * c * c)
         g, b, _ = C.normalise_rows(g, b, valid)
         a = C.soft_qp(a_f, g, b, rho_k, iters=self.qp_iters)
-        return carry, C.command(a, obs, self.a_max, self.drag)
+        return carry, C.command(a, obs, self.a_max, self.drag, self.floor_guard)

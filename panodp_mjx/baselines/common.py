@@ -28,7 +28,9 @@ _DYN = DynamicsConfig()
 A_MAX = float(_DYN.max_accel_mps2)  # 8.0 m/s^2: the env clips |a_cmd| to this
 DRAG = float(sum(_DYN.drag) / 2.0)  # 0.375 1/s: centre of the randomised drag range (0.3, 0.45)
 CTRL_DT = float(_DYN.ctrl_dt)  # 1/15 s
-R_SENSE = float(EvalConfig().neighbour_radius_m)  # r_s = 24 m (paper: privileged state within r_s)
+R_SENSE = float(EvalConfig().neighbour_radius_m)  # r_s = 24 m (paper Sec. IV Remark: privileged neighbour state
+# within r_s = 24 m). The one sensing radius of every privileged planner (`Planner.r_sense`), for neighbours and
+# obstacle spheres alike; EvalConfig.neighbour_radius_m is its only definition.
 K_NEIGHBOURS = 16  # neighbour slots per drone (nearest first, within r_s)
 K_OBSTACLES = 16  # obstacle slots per drone (nearest surface first, within r_s)
 FAR = 1.0e3  # dummy distance of an unfilled slot (m)
@@ -142,11 +144,17 @@ def clip_norm(x: jax.Array, max_norm, eps: float = 1e-9) -> jax.Array:
 @dataclasses.dataclass(frozen=True)
 class Planner:
     """What every privileged planner shares: sensing radius r_s, the env's |a| limit and drag feed-forward, the
-    controller flags, and a stateless `init` (planners with recurrent state override it)."""
+    shared floor barrier switch, the controller flags, and a stateless `init` (planners with recurrent state
+    override it).
+
+    `floor_guard` (default off, the frozen literature set: no cited law has a floor term) adds `floor_guard` in
+    `command`; it was added after a stress run on the reported maps, so only the `<method>_tuned` settings turn it
+    on (docs/BASELINES.md "Frozen baselines")."""
 
     r_sense: float = R_SENSE
     a_max: float = A_MAX
     drag: float = DRAG
+    floor_guard: bool = False
     needs_panorama: bool = False
     privileged: bool = True
 
@@ -170,10 +178,11 @@ def floor_guard(a_net: jax.Array, obs: Observation, margin: float = FLOOR_MARGIN
     return a_net.at[:, 2].set(jnp.maximum(a_net[:, 2], bound))
 
 
-def command(a_net: jax.Array, obs: Observation, a_max: float = A_MAX, drag: float = DRAG) -> jax.Array:
-    """Net acceleration -> commanded acceleration: floor guard, drag feed-forward, |a| <= a_max, 0 for inactive
-    drones."""
-    a = floor_guard(a_net, obs) + drag * obs.vel_w
+def command(a_net: jax.Array, obs: Observation, a_max: float = A_MAX, drag: float = DRAG,
+            floor: bool = False) -> jax.Array:
+    """Net acceleration -> commanded acceleration: floor guard (only if `floor`), drag feed-forward,
+    |a| <= a_max, 0 for inactive drones."""
+    a = (floor_guard(a_net, obs) if floor else a_net) + drag * obs.vel_w
     a = clip_norm(jnp.nan_to_num(a), a_max)
     return jnp.where(obs.active[:, None], a, 0.0)
 

@@ -46,9 +46,9 @@ def hocbf_filter_rows(obs: Observation, nb: C.Neighbours, ob: C.Obstacles, alpha
 class DCBF(C.Planner):
     """D-CBF parameters (values and reasons in docs/BASELINES.md).
 
-    alpha1, alpha2: HOCBF class-K rates (1/s); 3/s each: a 3 m/s head-on still stops with < a_max; 2/s (the
-      GCBF+ test value) slowed crowds early and jammed them (more infeasible QPs and collisions in circle swaps,
-      docs/BASELINES.md).
+    alpha1, alpha2: HOCBF class-K rates (1/s). Frozen default 3, 1: the GCBF+ `dec_share_cbf` values for its 3D
+      double integrator (inner rate 3 in `pwise_cbf_linear_drone_`, outer `alpha` = 1). `dcbf_tuned` keeps 3, 3,
+      chosen on a reported map (docs/BASELINES.md "Frozen baselines").
     alpha_v: rate of the speed CBF h_v = v_max^2 - |v|^2.
     margin: added to r_i + r_j inside h (m); absorbs the 1/12 s thrust lag and the 1/15 s zero-order hold that
       the continuous-time CBF condition ignores.
@@ -58,7 +58,7 @@ class DCBF(C.Planner):
     """
 
     alpha1: float = 3.0
-    alpha2: float = 3.0
+    alpha2: float = 1.0
     alpha_v: float = 2.0
     margin: float = 0.1
     share: float = 0.5
@@ -76,4 +76,4 @@ class DCBF(C.Planner):
         g, b, _ = hocbf_filter_rows(obs, nb, ob, self.alpha1, self.alpha2, self.margin, self.share, self.alpha_v,
                                     self.a_max)
         a = C.soft_qp(a_nom, g, b, self.rho, iters=self.qp_iters)
-        return carry, C.command(a, obs, self.a_max, self.drag)
+        return carry, C.command(a, obs, self.a_max, self.drag, self.floor_guard)

@@ -90,4 +90,4 @@ class DWA(C.Planner):
         a_best = (jnp.take_along_axis(v1, best[:, None, None], axis=1)[:, 0] - obs.vel_w) / self.t_hold
         brake = -C.clip_norm(obs.vel_w / self.t_hold, self.a_max)
         a = jnp.where(jnp.any(ok, axis=-1)[:, None], a_best, brake)
-        return carry, C.command(a, obs, self.a_max, self.drag)
+        return carry, C.command(a, obs, self.a_max, self.drag, self.floor_guard)

@@ -129,4 +129,4 @@ class HILCBF(C.Planner):
         c = jnp.where(engaged, (lap @ y + jnp.sum(a_vec * a_nom, -1) + b) / jnp.where(engaged, aa, 1.0), 0.0)
         a = a_nom - jnp.maximum(c, 0.0)[:, None] * a_vec
         y_new = y - self.k_consensus * unit * self.ctrl_dt * jnp.clip(lap @ c / self.eps_sign, -1.0, 1.0)
-        return jnp.where(engaged, y_new, 0.0), C.command(a, obs, self.a_max, self.drag)
+        return jnp.where(engaged, y_new, 0.0), C.command(a, obs, self.a_max, self.drag, self.floor_guard)

@@ -238,4 +238,4 @@ class ORCA(C.Planner):
         n, q, valid = self.planes(obs)
         v_new = solve_velocities(n, q, valid, obs.v_max, goal_velocity_w(obs))
         a = C.clip_norm(self.k_track * (v_new - obs.vel_w), self.a_max)
-        return carry, C.command(a, obs, self.a_max, self.drag)
+        return carry, C.command(a, obs, self.a_max, self.drag, self.floor_guard)

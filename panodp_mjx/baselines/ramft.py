@@ -112,7 +112,7 @@ class RAMFT(C.Planner):
         f_goal = self.c_gamma * (obs.v_max[:, None] * _sigma1_vec(delta) - obs.vel_w)
 
         a = (self.c1_alpha * f_lat + c2_alpha * f_align + self.c1_beta * f_obs + c2_beta * f_obs_d + f_goal)
-        return carry, C.command(C.clip_norm(a, self.a_max), obs, self.a_max, self.drag)
+        return carry, C.command(C.clip_norm(a, self.a_max), obs, self.a_max, self.drag, self.floor_guard)
 
 
 def _sigma1_vec(z):

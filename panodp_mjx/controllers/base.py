@@ -9,7 +9,11 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-CONTROLLER_NAMES = ("goal", "panodp", "dpd", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "orca")
+# The last seven are the pre-freeze settings of the privileged planners (panodp_mjx.baselines.TUNED_NAMES; a test
+# keeps the two lists equal): reference rows, never ranked.
+CONTROLLER_NAMES = ("goal", "panodp", "dpd", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "orca",
+                    "dcbf_tuned", "ramft_tuned", "cbfaf_tuned", "hilcbf_tuned", "dwa_tuned", "apf_tuned",
+                    "orca_tuned")
 
 
 @struct.dataclass
