@@ -407,6 +407,9 @@ class EvalConfig:
       margin_m: safety margin: a violation is clearance < margin_m.
       freeze_on_collision: a colliding drone stops and stays as an obstacle.
       neighbour_radius_m: r_s, range of privileged neighbour state.
+      input_margin_m: the margin the onboard state vector carries (the learned policies' margin input), or None
+        for margin_m. Set it to keep that input inside the policies' training range when margin_m is outside it
+        (the margin table's 0 m row; panodp_mjx/studies/margins.py).
       episode_speed: the speed v of the automatic length time_factor * 2R / v when the speed is random: 'min'
         (lower end of max_speed_mps; protocol v1) or 'mean' (midpoint of the range; protocol paper). A fixed
         speed_mps is used as is either way.
@@ -421,6 +424,7 @@ class EvalConfig:
     freeze_on_collision: bool = True
     neighbour_radius_m: float = 24.0
     episode_speed: str = "min"
+    input_margin_m: float | None = None
 
     def __post_init__(self):
         c = "EvalConfig"
@@ -428,6 +432,8 @@ class EvalConfig:
         _check(self.episode_speed in ("min", "mean"), c, "episode_speed",
                f"{self.episode_speed!r} is not one of 'min', 'mean'")
         _check(self.margin_m >= 0, c, "margin_m", f"must be >= 0, got {self.margin_m!r}")
+        _check(self.input_margin_m is None or self.input_margin_m >= 0, c, "input_margin_m",
+               f"must be >= 0 or null, got {self.input_margin_m!r}")
         _check(self.speed_mps is None or self.speed_mps > 0, c, "speed_mps", "must be > 0 or null")
         _check(self.episode_s is None or self.episode_s > 0, c, "episode_s", "must be > 0 or null")
         _check(self.arrive_radius_m > 0, c, "arrive_radius_m", "must be > 0")

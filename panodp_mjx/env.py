@@ -216,7 +216,10 @@ def observe(env: Env, mx: mjx.Model, state: EnvState, need_image: bool, rng: jax
     pos, vel = dynamics.pos_vel(mx, d, env.info)
     rot = observation.attitude(dynamics.thrust_w(d, env.info), state.yaw)
     cmd = observation.goal_command_w(pos, state.goal_w, state.params.v_max)
-    svec = observation.state_vector(vel, cmd, rot, state.yaw, state.margin)
+    # The violation margin is also the policies' margin input, unless the evaluation sets another input value.
+    m_in = state.margin if env.eval_cfg.input_margin_m is None else jnp.full_like(state.margin,
+                                                                                  env.eval_cfg.input_margin_m)
+    svec = observation.state_vector(vel, cmd, rot, state.yaw, m_in)
     t = state.step.astype(jnp.float32) * env.dyn.ctrl_dt
     depth = image = None
     if need_image:
