@@ -308,6 +308,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quick", action="store_true", help="CPU-sized subset")
     s.add_argument("--out", default="eval/results", help="results directory")
     s.add_argument("--methods", default=None, help="comma-separated controller names (default: all)")
+    s.add_argument("--panels", default=None, help="stress: panels from a,b,c,d (default a,b,c; d = moving obstacles)")
+    s.add_argument("--margins", default=None, metavar="M,M,...",
+                   help="stress: the margin table at these violation margins (m), e.g. 0,0.1,0.2 (not the panels)")
     _add_protocol_arg(s)
     s.set_defaults(fn=cmd_bench)
 

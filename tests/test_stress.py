@@ -364,3 +364,95 @@ def test_an_interrupted_cpu_run_keeps_its_finished_maps(tmp_path, monkeypatch):
     monkeypatch.setattr(episode, "evaluate", lambda *a, **k: calls.append((k["seed"], k["maps"])) or real(*a, **k))
     r, ran = stress.run_one("goal", cfg, str(tmp_path), maps=3, ev=ev, log=lambda _: None)
     assert ran and calls == [(1, 1), (2, 1)] and [m["seed"] for m in r["maps"]] == [0, 1, 2]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Issue #17: tuned reference rows, planner digests, success with arrival in the LaTeX, panel (d)
+
+
+def _run_file(out, method, cfg, row, sig_extra=None):
+    sig = {"agents": cfg.n_agents, "protocol": "v1", **(sig_extra or {})}
+    stress._write_json({"method": method, "signature": sig, "maps": [row], "mean": row, "std": {k: 0.0 for k in row},
+                        "episode_wall_s": 1.0, "device": "cpu", "date": "d"},
+                       os.path.join(out, "runs", stress.run_name(method, cfg) + ".json"))
+
+
+def test_tuned_rows_planner_digest_and_arrival_tables(tmp_path):
+    cfg = stress.RunConfig(8, 0.5, None)
+    panels = [stress._panel("a", "(a) tiny", "(a) tiny", [(cfg, "N=8", "$N=8$")])]
+    row = {"sr": 0.5, "cr": 0.1, "mfct": 3.0, "arrival": 0.5, "arrival_safe": 0.25, "speed": 1.0, "wall_s": 1.0}
+    best = {**row, "sr": 0.99, "arrival_safe": 0.98}
+    out = str(tmp_path)
+    assert stress.planner_digest("dcbf") != stress.planner_digest("dcbf_tuned")
+    assert stress.planner_digest("goal") is None and stress.planner_digest("panodp") is None
+    assert stress.planner_params("dcbf_tuned")["alpha2"] == 3.0 and stress.planner_params("dcbf")["alpha2"] == 1.0
+    _run_file(out, "dcbf", cfg, row)  # written before the freeze: no planner digest
+    _run_file(out, "dwa", cfg, row, {"planner": stress.planner_digest("dwa")})
+    _run_file(out, "dcbf_tuned", cfg, best, {"planner": stress.planner_digest("dcbf_tuned")})
+    res, stale = stress.load_results(out, ["dcbf", "dwa", "dcbf_tuned"], [cfg])
+    assert set(res) == {"dwa", "dcbf_tuned"} and stale == ["dcbf__N8_rho0.5_vrand (other planner parameters)"]
+    assert set(stress.TUNED_METHODS) <= set(stress.REFERENCE_METHODS) <= set(stress.ALL_METHODS)
+    md_path, tex_path = stress.write_tables(out, panels, ["dcbf", "dwa", "dcbf_tuned"])
+    md, tex = open(md_path).read(), open(tex_path).read()
+    assert "other planner parameters" in md and "D-CBF tuned (ref.)" in md
+    # the tuned row has the best numbers but is a reference row: never bold; DWA is the only ranked row
+    tuned_md = [ln for ln in md.splitlines() if ln.startswith("| D-CBF tuned")]
+    assert tuned_md and all("**" not in ln for ln in tuned_md) and "| DWA | **50.0** |" in md
+    # success with arrival in both files: a ranked three-panel block of its own
+    assert "SR+arr (%) ↑" in md and "**25.0**" in md and r"SR+arr($\%$)$\uparrow$" in tex
+    tex_arr = tex[tex.index("% Success with arrival"):]
+    assert r"\begin{tabular}{l|c}" in tex_arr and r"DWA & \textbf{25.0} \\" in tex_arr
+    assert next(ln for ln in tex_arr.splitlines() if ln.startswith("D-CBF tuned")) == r"D-CBF tuned (ref.) & 98.0 \\"
+
+
+def test_dynamic_panel_is_extra_and_selectable():
+    abc = stress.select_panels()
+    assert [p for p, _, _ in abc] == ["a", "b", "c"]
+    assert [[c.key for c in cs] for _, _, cs in abc] == [[c.key for c in cs] for _, _, cs in stress.paper_panels()]
+    d = stress.select_panels(["d"])
+    assert [c.key for c in d[0][2]] == ["N256_rho1_vrand_dyn0.25", "N256_rho1_vrand_dyn0.5"]
+    assert all(c.n_agents == 256 and c.density == 1.0 and c.speed is None for c in d[0][2])
+    assert [c.key for c in stress.select_panels(["d"], quick=True)[0][2]] == ["N64_rho1_vrand_dyn0.25"]
+    every = stress.parse_panels("a,b,c,d")
+    assert len(stress.unique_configs(every)) == 13 and stress.file_suffix(every) == "_abcd"
+    assert stress.file_suffix(abc) == "" and stress.file_suffix(d) == "_d"
+    with pytest.raises(ValueError, match="'e'"):
+        stress.parse_panels("a,e")
+    assert bench.build_parser().parse_args(["stress", "--panels", "d"]).panels == "d"
+    # a static configuration keeps its key and signature; a moving one names its fraction in both
+    static, moving = stress.RunConfig(64, 1.0), stress.RunConfig(64, 1.0, None, 0.25)
+    assert static.key == "N64_rho1_vrand" and moving.key == "N64_rho1_vrand_dyn0.25"
+    from panodp_mjx.config import DynamicsConfig
+    ev, dyn = EvalConfig(), DynamicsConfig()
+    assert "dynamic_fraction" not in stress._signature(static, 1, 0, ev, dyn)
+    assert stress._signature(moving, 1, 0, ev, dyn)["dynamic_fraction"] == 0.25
+
+
+def test_dynamic_obstacle_cell_runs_and_its_obstacles_move(tmp_path):
+    import jax.numpy as jnp
+    from panodp_mjx import env as env_lib, layouts
+    from panodp_mjx.config import DynamicsConfig
+    from panodp_mjx.controllers import make
+    from panodp_mjx.studies import episode
+    cfg = stress.RunConfig(8, 1.0, None, 0.5)
+    res, ran = stress.run_one("dcbf", cfg, str(tmp_path), maps=1, ev=EvalConfig(episode_s=1.0), log=lambda _: None)
+    assert ran and res["signature"]["dynamic_fraction"] == 0.5 and res["config"]["key"].endswith("_dyn0.5")
+    assert stress.run_one("dcbf", cfg, str(tmp_path), maps=1, ev=EvalConfig(episode_s=1.0))[1] is False
+    # the scene of that cell: half of the spheres are mocap bodies, and they move during the episode
+    dyn, ev = DynamicsConfig(), EvalConfig(episode_s=1.0)
+    world = layouts.make_scene(SceneConfig(n_agents=8, density=1.0, seed=0, dynamic_fraction=0.5), dyn)
+    static = layouts.make_scene(SceneConfig(n_agents=8, density=1.0, seed=0), dyn)
+    n_obs, n_moving = len(world.info.obstacle_geom), world.info.mocap_motion.shape[0]
+    assert n_obs == len(static.info.obstacle_geom) and n_moving == round(0.5 * n_obs) > 0  # same map, half moving
+    ctrl = make("goal")
+    env = episode._make_env(world, ctrl, dyn, ev, None, (), None)
+    mx, state, carry, key = episode._episode_start(env, world, ctrl, 0, dyn, ev)
+    obs0 = env_lib.observe(env, mx, state, need_image=False)
+    state1, _, _ = env_lib.make_rollout(env, ctrl, 15, record=False)(mx, state, carry, key)
+    obs1 = env_lib.observe(env, mx, state1, need_image=False)
+    moved = np.linalg.norm(np.asarray(obs1.obstacles.pos_w - obs0.obstacles.pos_w), axis=-1)
+    is_mocap = np.asarray(world.info.obstacle_mocap) >= 0
+    assert is_mocap.sum() == n_moving
+    assert np.all(moved[is_mocap] > 1e-3) and np.all(moved[~is_mocap] == 0.0)
+    assert np.all(np.linalg.norm(np.asarray(obs1.obstacles.vel_w)[is_mocap], axis=-1) > 0)
+    assert float(jnp.max(jnp.abs(state1.d.mocap_pos - state.d.mocap_pos))) > 1e-3

@@ -1,9 +1,10 @@
-"""The study dispatcher: `panodp bench stress|occlusion` (cli.py) and, with every option of both studies,
+"""The study dispatcher: `panodp bench stress|occlusion` (cli.py; `stress --margins` goes to studies/margins.py) and,
+with every option of the studies,
 
     python -m panodp_mjx.studies.bench stress [--quick] [--out DIR] [--methods ...] [--maps M] [--shard K/N] ...
     python -m panodp_mjx.studies.bench occlusion [--quick] [--seeds S] [--drones N] [--horizon T] ...
 
-It imports both studies; neither study imports it (occlusion reuses stress's folder and method rules, one way).
+It imports the studies; none imports it (occlusion and margins reuse stress's folder and method rules, one way).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from panodp_mjx.studies import occlusion, stress
+from panodp_mjx.studies import margins, occlusion, stress
 from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES
 
 DEFAULT_OUT = stress.DEFAULT_OUT
@@ -21,6 +22,8 @@ def main(a) -> int:
     """Entry point of `panodp bench stress|occlusion` (a = parsed args with which, quick, out, methods)."""
     if getattr(a, "which", "stress") == "occlusion":
         return occlusion.main(a)
+    if getattr(a, "margins", None):  # `stress --margins M,...`: the margin table instead of the panels
+        return margins.main(a)
     return stress.main(a)
 
 
@@ -38,6 +41,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shard", default=None, help="stress: K/N, run every N-th run starting at K")
     p.add_argument("--configs", default=None, help="stress: only these configuration keys, e.g. "
                    "N64_rho1_vrand,N128_rho1_vrand (default all)")
+    p.add_argument("--panels", default=None, help="stress: panels to run / tabulate, from a,b,c,d (default a,b,c: "
+                   "the paper's; d = moving obstacles, beyond the paper)")
+    p.add_argument("--margins", default=None, metavar="M,M,...",
+                   help="stress: instead of the panels, the margin table at these violation margins in metres, e.g. "
+                        "0,0.1,0.2 (methods default panodp,dpd,dcbf,dwa; --configs default N256_rho1_vrand)")
     p.add_argument("--seeds", type=int, default=None, help="occlusion: number of seeds (default 10; quick 2)")
     p.add_argument("--drones", type=int, default=None, help="occlusion: drones per seed (default 1024)")
     p.add_argument("--horizon", type=int, default=None, help="occlusion: control steps T (default 165)")

@@ -3,7 +3,7 @@
 * `v1`: the benchmark as first built here (2 m clear discs, 0 m margin, 1.6 * 2R / v_min episodes, capped 250 s).
 * `paper`: the parameters inferred from the paper's own table (docs/STRESS-BENCHMARK.md "Paper protocol"): the
   episode length min(80 s, 2 * 2R / v) with v = the fixed speed or the mean of U[0.75, 3.25] (CR x SR relation,
-  panel (c) DWA / APF-CPP rows), a 0.2 m violation margin (inside the U(0.1, 0.3) training range of the learned
+  panel (c) DWA / APF-CPP rows), a 0.1 m violation margin (inside the U(0.1, 0.3) training range of the learned
   policies' margin input), and hazards near the starts (smaller clear discs), fitted on development maps
   (seeds >= 100) with APF-CPP and DWA unchanged (docs/protocol/calibrate.py).
 

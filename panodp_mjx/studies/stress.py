@@ -14,14 +14,23 @@ it is identical across methods too.
 
 (a) N = 256 and (b) rho_obs = 1 are the same configuration and run once (11 distinct configurations).
 
+  (d) moving obstacles (beyond the paper; only with --panels ...d): dynamic_fraction in {0.25, 0.5}, N = 256,
+      rho_obs = 1, v ~ U[0.75, 3.25] m/s; the same maps as (a) N = 256, a fraction of the spheres moving
+      (scene.py's mocap motion). Tables of a panel set with (d): stress_table_<ids>.md / .tex.
+
+Methods: the paper's (the privileged planners with their frozen literature / default parameters), then the
+reference rows `<planner>_tuned` (the settings chosen earlier on the reported maps), orca and goal, never ranked.
+`bench stress --margins 0,0.1,0.2`: the margin table instead (panodp_mjx/studies/margins.py, dispatched by bench.py).
+
 Output in DIR (default eval/results/stress, or eval/results/stress_quick with --quick):
 
 * runs/<method>__<config>.json: one file per method x configuration (per-map metrics, mean, std over maps, wall
   time per run and per episode, device, date). A run whose JSON exists is skipped, so an interrupted sweep resumes;
   finished maps of an unfinished run are kept in runs/partial/ and are not recomputed either.
 * stress_table.md / stress_table.tex: the three-panel table (SR %, CR, MFCT s; mean ± std over maps; bold best,
-  underline second per column among the paper's methods; goal / orca as unranked reference rows) and, in the
-  Markdown file, SR / arrival and wall seconds per episode per method for every configuration.
+  underline second per column among the paper's methods; the `_tuned`, orca and goal rows unranked), then the same
+  panels for success with arrival (%: reached the goal, never violated the margin), both in both files; in the
+  Markdown file also SR / arrival / success-with-arrival and wall seconds per episode for every configuration.
 * stress_summary.json: methods run / skipped (with the reason) / failed, device, date.
 
 On a GPU the maps of a run advance together in one vmapped rollout (panodp_mjx.studies.episode.run_episodes; on the CPU one by
@@ -34,6 +43,8 @@ N = 256 in panels b and c): a CPU smoke test of the whole pipeline, not a result
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import os
 import sys
 import time
@@ -46,10 +57,14 @@ from panodp_mjx.studies import tables
 from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES, Protocol, get_protocol
 from panodp_mjx import jsonio
 from panodp_mjx.config import ConfigError, DynamicsConfig, EvalConfig
+from panodp_mjx.controllers.base import CONTROLLER_NAMES
 from panodp_mjx.provenance import device_kind, now, today, versions
 
 PAPER_METHODS = ("panodp", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "dpd")
-REFERENCE_METHODS = ("orca", "goal")
+# `<planner>_tuned`: the privileged planners with their pre-freeze settings (panodp_mjx.baselines.TUNED), shown as
+# unranked reference rows beside the frozen literature / default planners of PAPER_METHODS.
+TUNED_METHODS = tuple(n for n in CONTROLLER_NAMES if n.endswith("_tuned"))
+REFERENCE_METHODS = TUNED_METHODS + ("orca", "goal")
 ALL_METHODS = PAPER_METHODS + REFERENCE_METHODS
 QUICK_METHODS = ("goal", "dcbf", "apf")
 QUICK_EPISODE_S = 15.0
@@ -59,16 +74,18 @@ METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "arrival_safe", "speed")
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
-    """One benchmark configuration: N drones, obstacle density rho_obs, speed (None = v ~ U(max_speed_mps))."""
+    """One benchmark configuration: N drones, obstacle density rho_obs, speed (None = v ~ U(max_speed_mps)), and
+    the fraction of obstacles that move (SceneConfig.dynamic_fraction; 0 = static, panels a-c)."""
 
     n_agents: int
     density: float
     speed: float | None = None
+    dynamic: float = 0.0
 
     @property
     def key(self) -> str:
         v = "rand" if self.speed is None else f"{self.speed:g}"
-        return f"N{self.n_agents}_rho{self.density:g}_v{v}"
+        return f"N{self.n_agents}_rho{self.density:g}_v{v}" + (f"_dyn{self.dynamic:g}" if self.dynamic else "")
 
 
 def _panel(pid: str, title_md: str, title_tex: str, cols) -> tuple[str, tables.Panel, list[RunConfig]]:
@@ -90,6 +107,51 @@ def paper_panels() -> list[tuple[str, tables.Panel, list[RunConfig]]]:
                r"(c) Drone Speed ($N\!=\!256$, $\rho_{\mathrm{obs}}\!=\!1.0$, static obstacles)",
                [(RunConfig(256, 1.0, v), f"v={v:g}", rf"$v\!=\!{v:g}$") for v in (0.75, 1.5, 2.25, 3.0)]),
     ]
+
+
+DYNAMIC_FRACTIONS = (0.25, 0.5)
+
+
+def dynamic_panel(n_agents: int = 256, quick: bool = False) -> tuple[str, tables.Panel, list[RunConfig]]:
+    """Panel (d), beyond the paper (issue #17 item 6): moving obstacles, dynamic_fraction in DYNAMIC_FRACTIONS at
+    N = 256, rho_obs = 1, v ~ U[0.75, 3.25] m/s. The moving spheres follow scene.py's sinusoidal mocap motion with
+    random amplitude, frequency and phase (peak speed up to ~3.8 m/s; docs/STRESS-BENCHMARK.md "Dynamic
+    obstacles"); the map itself is that of (a) N = 256 for the same seed. `quick`: N = 64, 0.25 only."""
+    fracs = DYNAMIC_FRACTIONS[:1] if quick else DYNAMIC_FRACTIONS
+    n = 64 if quick else n_agents
+    q = " (quick)" if quick else ""
+    return _panel("d", f"(d) Moving obstacles{q} (N = {n}, ρ_obs = 1.0, v = rand; beyond the paper)",
+                  rf"(d) Moving Obstacles{q} ($N\!=\!{n}$, $\rho_{{\mathrm{{obs}}}}\!=\!1.0$, "
+                  r"$v_{\mathrm{drone}}\!=\!\mathrm{rand}$)",
+                  [(RunConfig(n, 1.0, None, f), f"dyn={f:g}", rf"dyn$\,=\!{f:g}$") for f in fracs])
+
+
+PANEL_IDS = ("a", "b", "c", "d")
+DEFAULT_PANELS = ("a", "b", "c")  # the paper's table; (d) runs only when asked for (--panels a,b,c,d or d)
+
+
+def select_panels(ids: Sequence[str] | None = None, quick: bool = False) -> list[tuple[str, tables.Panel,
+                                                                                      list[RunConfig]]]:
+    """The panels `ids` (default DEFAULT_PANELS) in a, b, c, d order: paper_panels() / quick_panels() plus
+    dynamic_panel() for 'd'. Unknown ids raise ValueError naming the allowed ones."""
+    ids = list(DEFAULT_PANELS if ids is None else ids)
+    bad = [i for i in ids if i not in PANEL_IDS]
+    if bad or not ids:
+        raise ValueError(f"--panels: unknown panel(s) {bad or ids}; choose from {', '.join(PANEL_IDS)}")
+    every = (quick_panels() if quick else paper_panels()) + [dynamic_panel(quick=quick)]
+    return [p for p in every if p[0] in ids]
+
+
+def file_suffix(panels) -> str:
+    """'' for panels among the paper's (a, b, c); else '_' + the panel ids (e.g. '_abcd', '_d'), so a sweep that
+    includes panel (d) writes stress_table_<ids>.md / stress_summary_<ids>.json beside, not over, the paper's."""
+    ids = [pid for pid, _, _ in panels]
+    return "" if all(pid in DEFAULT_PANELS for pid in ids) else "_" + "".join(ids)
+
+
+def parse_panels(s: str | None, quick: bool = False):
+    """--panels a,b,c,d (default a,b,c)."""
+    return select_panels(None if not s else [x.strip() for x in s.split(",") if x.strip()], quick)
 
 
 def quick_panels() -> list[tuple[str, tables.Panel, list[RunConfig]]]:
@@ -122,21 +184,48 @@ LEARNED_METHODS = jsonio.LEARNED_METHODS
 policy_digest = jsonio.policy_digest  # the run signature's weights digest (shared with the occlusion study)
 
 
+def planner_params(method: str, controller_kwargs: dict | None = None) -> dict | None:
+    """The parameters (dataclass fields, overrides applied) of a privileged planner (panodp_mjx.baselines, frozen
+    or `_tuned`); None for any other method."""
+    from panodp_mjx.baselines import PLANNER_NAMES
+    if method not in PLANNER_NAMES:
+        return None
+    from panodp_mjx.controllers import make
+    return json.loads(json.dumps(dataclasses.asdict(make(method, **(controller_kwargs or {}))), default=str))
+
+
+def planner_digest(method: str, controller_kwargs: dict | None = None) -> str | None:
+    """sha1 (12 hex) of `planner_params`; None for the other methods. Part of the run signature, so a run file of
+    other planner settings (e.g. one written before the baselines were frozen) never stands for the planner."""
+    params = planner_params(method, controller_kwargs)
+    if params is None:
+        return None
+    return hashlib.sha1(json.dumps(params, sort_keys=True).encode()).hexdigest()[:12]
+
+
 def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: DynamicsConfig,
-               policy: str | None = None, protocol: Protocol | None = None) -> dict:
-    """What must match for an existing run JSON to count as this run (`policy`: `policy_digest`, learned only).
+               policy: str | None = None, protocol: Protocol | None = None, planner: str | None = None) -> dict:
+    """What must match for an existing run JSON to count as this run (`policy`: `policy_digest`, learned only;
+    `planner`: `planner_digest`, privileged planners only).
 
     `protocol` (default v1) enters by name and, for any protocol but v1, with all its parameters, so a run file
     of one protocol never stands for another's cell. v1 files written before protocols existed carry no
-    "protocol" key and still match v1 (`signature_matches`)."""
+    "protocol" key and still match v1 (`signature_matches`). The moving-obstacle fraction and a policy margin
+    input other than the margin enter only when set, so the static cells keep their earlier signatures."""
     protocol = protocol or get_protocol("v1")
     sig = {"agents": cfg.n_agents, "density": cfg.density, "speed": cfg.speed, "maps": maps, "seed": seed,
            "episode_s": ev.episode_s, "time_factor": ev.time_factor, "max_episode_s": ev.max_episode_s,
            "margin_m": ev.margin_m, "max_speed_mps": list(dyn.max_speed_mps), "protocol": protocol.name}
+    if cfg.dynamic:
+        sig["dynamic_fraction"] = cfg.dynamic
+    if ev.input_margin_m is not None:
+        sig["input_margin_m"] = ev.input_margin_m
     if protocol.name != "v1":
         sig["protocol_params"] = protocol.as_dict()
     if policy is not None:
         sig["policy"] = policy
+    if planner is not None:
+        sig["planner"] = planner
     return sig
 
 
@@ -190,7 +279,8 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
     from panodp_mjx.studies import episode
     cache = cache if cache is not None else episode.RolloutCache()
     protocol = protocol or get_protocol("v1")
-    sig = _signature(cfg, maps, seed, ev, dyn, policy_digest(method, controller_kwargs), protocol)
+    sig = _signature(cfg, maps, seed, ev, dyn, policy_digest(method, controller_kwargs), protocol,
+                     planner_digest(method, controller_kwargs))
     path = os.path.join(out_dir, "runs", run_name(method, cfg) + ".json")
     old = _read_json(path)
     if old is not None:
@@ -216,7 +306,8 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
     for group in groups:
         r = episode.evaluate(method, n_agents=cfg.n_agents, density=cfg.density, speed=cfg.speed, maps=len(group),
                              seed=seed + group[0], dyn=dyn, ev=ev, controller_kwargs=controller_kwargs,
-                             progress=progress, cache=cache, scene_overrides=protocol.scene_overrides())
+                             dynamic_fraction=cfg.dynamic, progress=progress, cache=cache,
+                             scene_overrides=protocol.scene_overrides())
         for m, row in zip(group, r["maps"]):
             rows[m] = row
             _write_json({"signature": sig, "row": row},
@@ -226,6 +317,7 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
     result = {
         "method": method, "protocol": protocol.name,
         "config": {**sig, "key": cfg.key, "layout": "circle-swap"}, "signature": sig,
+        **({"planner_params": planner_params(method, controller_kwargs)} if sig.get("planner") else {}),
         "maps": rows,
         # a map row kept in partial/ from before arrival_safe existed has no such key: NaN, printed as "–"
         "mean": {k: float(np.mean([r.get(k, np.nan) for r in rows])) for k in METRIC_KEYS},
@@ -246,13 +338,16 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
 
 def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig],
                  controller_kwargs: dict | None = None, protocol: str = "v1") -> tuple[dict, list[str]]:
-    """({method: {config key: run JSON}} of every run file present, [names of the learned-method run files left
-    out because another policy made them]). A panodp / dpd file counts only if its signature's weight digest is
-    that of the policy the method runs now (its --checkpoint, else the shipped one), so a table never shows an
-    old policy's numbers under the method's name. Files of another protocol than `protocol` are left out too."""
+    """({method: {config key: run JSON}} of every run file present, [names of the run files left out, with the
+    reason]). A panodp / dpd file counts only if its signature's weight digest is that of the policy the method
+    runs now (its --checkpoint, else the shipped one), so a table never shows an old policy's numbers under the
+    method's name; likewise a privileged planner's file only if made with the planner's present parameters
+    (`planner_digest`: files from before the baselines were frozen are left out). Files of another protocol than
+    `protocol` are left out too."""
     res, stale = {}, []
     for m in methods:
         digest = policy_digest(m, (controller_kwargs or {}).get(m)) if m in LEARNED_METHODS else None
+        pdigest = planner_digest(m, (controller_kwargs or {}).get(m))
         for c in cfgs:
             r = _read_json(os.path.join(out_dir, "runs", run_name(m, c) + ".json"))
             if r is None:
@@ -263,6 +358,9 @@ def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]
             if m in LEARNED_METHODS and (r.get("signature") or {}).get("policy") != digest:
                 stale.append(run_name(m, c))
                 continue
+            if pdigest is not None and (r.get("signature") or {}).get("planner") != pdigest:
+                stale.append(run_name(m, c) + " (other planner parameters)")
+                continue
             res.setdefault(m, {})[c.key] = r
     return res, stale
 
@@ -270,7 +368,8 @@ def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]
 def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | None = None,
                  title: str = "Stress test (circle swap)", controller_kwargs: dict | None = None,
                  protocol: str = "v1") -> tuple[str, str]:
-    """Renders stress_table.md and stress_table.tex from the run files in out_dir; returns their paths.
+    """Renders stress_table.md and stress_table.tex (stress_table_<panel ids>.* when the panels include (d),
+    `file_suffix`) from the run files in out_dir; returns their paths.
 
     `controller_kwargs` ({method: {"checkpoint": DIR}}) names the policies the learned rows must come from
     (default: the shipped ones); run files of other policies are left out and counted in the Markdown head."""
@@ -280,6 +379,10 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
     shown = [m for m in methods if m in res] + [m for m in methods if m not in res]
     md = tables.render_markdown(res, tpanels, methods=shown, reference=REFERENCE_METHODS)
     tex = tables.render_latex(res, tpanels, methods=shown, reference=REFERENCE_METHODS)
+    # success with arrival (reached the goal, never violated the margin), ranked like the paper's metrics
+    arr = (tables.ARRIVAL_SAFE,)
+    md_arr = tables.render_markdown(res, tpanels, methods=shown, reference=REFERENCE_METHODS, metrics=arr)
+    tex_arr = tables.render_latex(res, tpanels, methods=shown, reference=REFERENCE_METHODS, metrics=arr)
     devices = sorted({r.get("device", "?") for per in res.values() for r in per.values()})
     n_maps = sorted({len(r.get("maps", [])) for per in res.values() for r in per.values()})
     dates = sorted({r.get("date", "?") for per in res.values() for r in per.values()})
@@ -292,24 +395,31 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
             f"{', '.join(map(str, n_maps)) or '–'} (scene seeds 0, 1, ...; identical for every method). "
             "Cells: mean ± std over maps (population std). **Bold** = best, <ins>underline</ins> = second per "
             "column among the ranked methods; reference rows are not ranked. Privileged planners read neighbour and "
-            "obstacle state; PanoDP / DPD† use onboard depth only.", ""]
+            "obstacle state (exact, within r_s = 24 m) and run their frozen literature / default parameters; "
+            "`<planner> tuned` rows are the settings chosen earlier on the reported maps (docs/BASELINES.md). "
+            "PanoDP / DPD† use onboard depth only.", ""]
     if summary and summary.get("skipped"):
         head += ["Not run: " + "; ".join(f"`{m}` ({why})" for m, why in summary["skipped"].items()), ""]
     if stale:
-        head += [f"Left out: {len(stale)} run file(s) made with another policy or protocol than the current one "
-                 f"({', '.join(stale)}); rerun the sweep to replace them.", ""]
+        head += [f"Left out: {len(stale)} run file(s) made with another policy, planner parameters or protocol "
+                 f"than the current one ({', '.join(stale)}); rerun the sweep to replace them.", ""]
     all_cols = [tables.Column(c.key, c.key, c.key) for c in cfgs]
-    timing = ["", "**SR / arrival / success-with-arrival (%), mean over maps, every configuration** (arrival: "
+    timing = ["", "**Success with arrival (%)** (reached the goal within the episode and never violated the margin; "
+              "ranked like the columns above)", "", md_arr,
+              "", "**SR / arrival / success-with-arrival (%), mean over maps, every configuration** (arrival: "
               "reached the goal within the episode, collided or not; success-with-arrival: reached the goal and "
               "never violated the margin)", "", tables.render_sr_arrival_markdown(res, all_cols, methods=shown),
               "", "**Wall seconds per episode (includes JIT compile; device as in the run files)**", "",
               tables.render_timing_markdown(res, all_cols, methods=shown)]
-    md_path, tex_path = os.path.join(out_dir, "stress_table.md"), os.path.join(out_dir, "stress_table.tex")
+    stem = os.path.join(out_dir, "stress_table" + file_suffix(panels))
+    md_path, tex_path = stem + ".md", stem + ".tex"
     with open(md_path, "w") as f:
         f.write("\n".join(head) + "\n" + md + "\n".join(timing))
     with open(tex_path, "w") as f:
         f.write(f"% panodp-mjx stress test, protocol {protocol}, generated by panodp_mjx/studies/stress.py; device(s): "
-                f"{', '.join(devices)}\n" + tex)
+                f"{', '.join(devices)}\n" + tex
+                + "\n% Success with arrival (%): reached the goal and never violated the margin (beyond the paper)\n"
+                + tex_arr)
     return md_path, tex_path
 
 
@@ -386,8 +496,9 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
     md, tex = write_tables(out_dir, panels, table_methods(out_dir, methods, cfgs), summary, title=title,
                            controller_kwargs=controller_kwargs, protocol=protocol.name)
     summary["tables"] = [md, tex]
-    _write_json(summary, os.path.join(out_dir, "stress_summary.json" if shard[1] == 1
-                                      else f"stress_summary_shard{shard[0]}of{shard[1]}.json"))
+    suffix = file_suffix(panels)
+    _write_json(summary, os.path.join(out_dir, f"stress_summary{suffix}.json" if shard[1] == 1
+                                      else f"stress_summary{suffix}_shard{shard[0]}of{shard[1]}.json"))
     log(f"ran {len(ran)} runs, {len(loaded)} already done, {len(failed)} failed, {len(skipped)} methods skipped; "
         f"wrote {md} and {tex}")
     return summary
@@ -438,8 +549,8 @@ def out_dir_for(a, name: str) -> str:
 
 def stress_main(a) -> int:
     quick = bool(getattr(a, "quick", False))
-    panels = quick_panels() if quick else paper_panels()
     try:
+        panels = parse_panels(getattr(a, "panels", None), quick)
         methods = parse_methods(getattr(a, "methods", None), QUICK_METHODS if quick else ALL_METHODS)
         shard = _parse_shard(getattr(a, "shard", None))
         only = parse_configs(getattr(a, "configs", None), panels)
@@ -454,7 +565,8 @@ def stress_main(a) -> int:
     kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in LEARNED_METHODS
               if getattr(a, f"{m}_checkpoint", None)}
     if getattr(a, "tables_only", False):
-        md, tex = write_tables(out, panels, methods, _read_json(os.path.join(out, "stress_summary.json")),
+        md, tex = write_tables(out, panels, methods,
+                               _read_json(os.path.join(out, f"stress_summary{file_suffix(panels)}.json")),
                                title="Stress test (circle swap)" + (" — quick CPU smoke subset, not a result"
                                                                      if quick else ""), controller_kwargs=kwargs,
                                protocol=protocol.name)

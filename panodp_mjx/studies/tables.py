@@ -46,6 +46,8 @@ METRICS = (
     Metric("cr", "CR ↓", r"CR$\downarrow$", False, 1.0, 2),
     Metric("mfct", "MFCT (s) ↑", r"MFCT(s)$\uparrow$", True, 1.0, 1),
 )
+# Success with arrival (`arrival_safe`: reached the goal and never violated the margin), beyond the paper's three.
+ARRIVAL_SAFE = Metric("arrival_safe", "SR+arr (%) ↑", r"SR+arr($\%$)$\uparrow$", True, 100.0, 1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,6 +78,11 @@ METHOD_LABELS_TEX = {
     "dwa": "DWA", "apf": "APF-CPP", "dpd": r"DPD$^\dagger$", "orca": "ORCA (ref.)",
     "goal": "Goal, no avoidance (ref.)",
 }
+
+# `<planner>_tuned` (panodp_mjx.baselines.TUNED): the planner's label + " tuned (ref.)".
+for _labels in (METHOD_LABELS_MD, METHOD_LABELS_TEX):
+    for _m in ("dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "orca"):
+        _labels[_m + "_tuned"] = _labels[_m].removesuffix(" (ref.)") + " tuned (ref.)"
 
 BEST, SECOND = "best", "second"
 
@@ -124,20 +131,21 @@ def _ordered(results: Mapping, methods: Sequence[str] | None, reference: Iterabl
     return [m for m in names if m not in ref], [m for m in names if m in ref]
 
 
-def panel_marks(results: Mapping, panel: Panel, ranked: Sequence[str]) -> dict:
+def panel_marks(results: Mapping, panel: Panel, ranked: Sequence[str],
+                metrics: Sequence[Metric] = METRICS) -> dict:
     """{(column key, metric key): {method: mark}} over the ranked methods."""
     out = {}
     for col in panel.columns:
-        for met in METRICS:
+        for met in metrics:
             vals = {m: cell(results.get(m, {}).get(col.key), met)[0] for m in ranked}
             out[(col.key, met.key)] = rank_marks(vals, met.higher_better, met.decimals)
     return out
 
 
-def _cells(results, panel, method, marks, show_std, fmt_cell):
+def _cells(results, panel, method, marks, show_std, fmt_cell, metrics=METRICS):
     row = []
     for col in panel.columns:
-        for met in METRICS:
+        for met in metrics:
             mean, std, n = cell(results.get(method, {}).get(col.key), met)
             mark = marks.get((col.key, met.key), {}).get(method) if marks else None
             row.append(fmt_cell(mean, std if (show_std and n > 1) else None, met.decimals, mark))
@@ -162,8 +170,9 @@ def _tex_cell(mean, std, decimals, mark) -> str:
 
 def render_markdown(results: Mapping, panels: Sequence[Panel], methods: Sequence[str] | None = None,
                     reference: Iterable[str] = ("goal", "orca"), show_std: bool = True,
-                    labels: Mapping[str, str] | None = None) -> str:
-    """One Markdown table per panel (rows = methods, 3 columns per configuration).
+                    labels: Mapping[str, str] | None = None, metrics: Sequence[Metric] = METRICS) -> str:
+    """One Markdown table per panel (rows = methods, one column per configuration and metric; `metrics` default
+    the paper's SR, CR, MFCT).
 
     Args:
       results: {method: {config key: run result}}. panels: the panels to print.
@@ -176,26 +185,26 @@ def render_markdown(results: Mapping, panels: Sequence[Panel], methods: Sequence
     ranked, refs = _ordered(results, methods, reference)
     blocks = []
     for p in panels:
-        marks = panel_marks(results, p, ranked)
-        head = ["Method"] + [f"{c.md} {m.md}" for c in p.columns for m in METRICS]
+        marks = panel_marks(results, p, ranked, metrics)
+        head = ["Method"] + [f"{c.md} {m.md}" for c in p.columns for m in metrics]
         lines = [f"**{p.title_md}**", "", "| " + " | ".join(head) + " |",
                  "| --- |" + " ---: |" * (len(head) - 1)]
         for m in ranked:
-            lines.append("| " + " | ".join([labels.get(m, m)] + _cells(results, p, m, marks, show_std, _md_cell))
-                         + " |")
+            lines.append("| " + " | ".join([labels.get(m, m)] + _cells(results, p, m, marks, show_std, _md_cell,
+                                                                        metrics)) + " |")
         if refs:
             if ranked:
                 lines.append("| " + " | ".join(["·"] * len(head)) + " |")
             for m in refs:
-                lines.append("| " + " | ".join([labels.get(m, m)] + _cells(results, p, m, None, show_std, _md_cell))
-                             + " |")
+                lines.append("| " + " | ".join([labels.get(m, m)] + _cells(results, p, m, None, show_std, _md_cell,
+                                                                            metrics)) + " |")
         blocks.append("\n".join(lines))
     return "\n\n".join(blocks) + "\n"
 
 
 def render_latex(results: Mapping, panels: Sequence[Panel], methods: Sequence[str] | None = None,
                  reference: Iterable[str] = ("goal", "orca"), show_std: bool = True,
-                 labels: Mapping[str, str] | None = None) -> str:
+                 labels: Mapping[str, str] | None = None, metrics: Sequence[Metric] = METRICS) -> str:
     """The paper's three-panel `tabular` (as in tables/table_threepanel_round2_12cfg.tex).
 
     Same arguments as `render_markdown`. Panels may have different column counts; the tabular is as wide as the
@@ -203,28 +212,29 @@ def render_latex(results: Mapping, panels: Sequence[Panel], methods: Sequence[st
     """
     labels = {**METHOD_LABELS_TEX, **(labels or {})}
     ranked, refs = _ordered(results, methods, reference)
+    k_met = len(metrics)
     n_cols = max(len(p.columns) for p in panels) if panels else 0
-    width = 1 + 3 * n_cols
-    out = [r"\begin{tabular}{l|" + "|".join(["ccc"] * n_cols) + "}", r"\hline\hline"]
+    width = 1 + k_met * n_cols
+    out = [r"\begin{tabular}{l|" + "|".join(["c" * k_met] * n_cols) + "}", r"\hline\hline"]
     for k, p in enumerate(panels):
         if k:
             out.append(r"\hline")
-        pad = ["", "", ""] * (n_cols - len(p.columns))
+        pad = [""] * (k_met * (n_cols - len(p.columns)))
         out.append(rf"\multicolumn{{{width}}}{{c}}{{\textbf{{{p.title_tex}}}}} \\")
         out.append(r"\hline")
-        out.append(" & ".join(["Method"] + [rf"\multicolumn{{3}}{{c}}{{{c.tex}}}" for c in p.columns]
-                              + [""] * (3 * (n_cols - len(p.columns)))) + r" \\")
-        out.append(" & ".join([""] + [m.tex for _ in p.columns for m in METRICS] + pad) + r" \\")
+        head = [rf"\multicolumn{{{k_met}}}{{c}}{{{c.tex}}}" if k_met > 1 else c.tex for c in p.columns]
+        out.append(" & ".join(["Method"] + head + pad) + r" \\")
+        out.append(" & ".join([""] + [m.tex for _ in p.columns for m in metrics] + pad) + r" \\")
         out.append(r"\hline")
-        marks = panel_marks(results, p, ranked)
+        marks = panel_marks(results, p, ranked, metrics)
         for m in ranked:
-            out.append(" & ".join([labels.get(m, m)] + _cells(results, p, m, marks, show_std, _tex_cell) + pad)
-                       + r" \\")
+            out.append(" & ".join([labels.get(m, m)] + _cells(results, p, m, marks, show_std, _tex_cell, metrics)
+                                  + pad) + r" \\")
         if refs:
             out.append(r"\hline")
             for m in refs:
-                out.append(" & ".join([labels.get(m, m)] + _cells(results, p, m, None, show_std, _tex_cell) + pad)
-                           + r" \\")
+                out.append(" & ".join([labels.get(m, m)] + _cells(results, p, m, None, show_std, _tex_cell, metrics)
+                                      + pad) + r" \\")
     out += [r"\hline\hline", r"\end{tabular}"]
     return "\n".join(out) + "\n"
 

@@ -1,0 +1,78 @@
+"""Margin table (panodp_mjx/studies/margins.py) and the policies' margin input at evaluation (CPU, toy size)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import numpy as np
+import pytest
+
+from panodp_mjx.config import ConfigError, DynamicsConfig, EvalConfig
+from panodp_mjx.studies import bench, margins, stress
+from panodp_mjx.studies.protocol import get_protocol
+
+
+def test_parse_margins_and_input_clip():
+    assert margins.parse_margins(None) == margins.DEFAULT_MARGINS == (0.0, 0.1, 0.2)
+    assert margins.parse_margins("0, 0.1,0.2") == (0.0, 0.1, 0.2)
+    for bad, why in (("0,x", "'x' is not a number"), ("-0.1", "'-0.1' must be"), ("nan", "'nan' must be"),
+                     ("0.1,0.1", "given twice")):
+        with pytest.raises(ValueError, match=why):
+            margins.parse_margins(bad)
+    # a learned policy's margin input stays inside its training range; planners read none
+    assert margins.training_margin_range("panodp") == (0.1, 0.3) == margins.training_margin_range("dpd")
+    assert margins.training_margin_range("dcbf") is None
+    assert margins.input_margin(0.0, (0.1, 0.3)) == 0.1 and margins.input_margin(0.5, (0.1, 0.3)) == 0.3
+    assert margins.input_margin(0.2, (0.1, 0.3)) is None and margins.input_margin(0.0, None) is None
+    paper = get_protocol("paper")
+    proto, ev = margins.margin_eval_config("panodp", 0.0, paper)
+    assert proto.name == "paper" and proto.margin_m == 0.0 and ev.margin_m == 0.0 and ev.input_margin_m == 0.1
+    assert ev.max_episode_s == paper.max_episode_s and proto.clear_radius_m == paper.clear_radius_m
+    assert margins.margin_eval_config("dwa", 0.0, paper)[1].input_margin_m is None
+    assert margins.margin_eval_config("panodp", 0.2, paper)[1].input_margin_m is None
+    with pytest.raises(ConfigError, match="input_margin_m"):
+        EvalConfig(input_margin_m=-1.0)
+
+
+def test_env_feeds_the_input_margin_not_the_violation_margin():
+    from panodp_mjx import env as env_lib, layouts
+    from panodp_mjx.config import SceneConfig
+    from panodp_mjx.controllers import make
+    from panodp_mjx.studies import episode
+    dyn = DynamicsConfig()
+    world = layouts.make_scene(SceneConfig(n_agents=4, density=0.0, seed=0), dyn)
+    ctrl = make("goal")
+    for ev, want in ((EvalConfig(margin_m=0.0), 0.0), (EvalConfig(margin_m=0.0, input_margin_m=0.1), 0.1),
+                     (EvalConfig(margin_m=0.2), 0.2)):
+        env = episode._make_env(world, ctrl, dyn, ev, None, (), None)
+        mx, state, _, _ = episode._episode_start(env, world, ctrl, 0, dyn, ev)
+        obs = env_lib.observe(env, mx, state, need_image=False)
+        np.testing.assert_allclose(np.asarray(obs.state_vec[:, -1]), want)  # the policy's margin input
+        np.testing.assert_allclose(np.asarray(state.margin), ev.margin_m)  # violations use the margin itself
+
+
+def test_toy_margin_table(tmp_path):
+    cfg = stress.RunConfig(8, 0.5)
+    out = str(tmp_path)
+    s = margins.run_margins(["goal", "dcbf", "no_such_method"], [cfg], (0.0, 0.2), out, maps=1, episode_s=0.5,
+                            log=lambda _: None)
+    assert sorted(s["ran"]) == ["m0.2/dcbf__N8_rho0.5_vrand", "m0.2/goal__N8_rho0.5_vrand",
+                                "m0/dcbf__N8_rho0.5_vrand", "m0/goal__N8_rho0.5_vrand"]
+    assert "no_such_method" in s["skipped"] and not s["failed"] and s["protocol"] == "v1"
+    for mg in (0.0, 0.2):
+        r = stress._read_json(os.path.join(margins.margin_dir(out, mg), "runs", "dcbf__N8_rho0.5_vrand.json"))
+        assert r["signature"]["margin_m"] == mg and r["signature"]["planner"] == stress.planner_digest("dcbf")
+        assert r["protocol"] == "v1" and set(r["mean"]) >= {"sr", "cr", "mfct", "arrival_safe"}
+    md, tex = (open(p).read() for p in s["tables"])
+    assert "protocol `v1`" in md and "margin 0 m SR (%) ↑" in md and "margin 0.2 m SR+arr (%) ↑" in md
+    assert "| D-CBF |" in md and "Goal, no avoidance (ref.)" in md and "no_such_method" in md
+    assert r"\begin{tabular}{l|cccc|cccc}" in tex and "protocol v1" in tex
+    # a second call loads everything
+    s2 = margins.run_margins(["goal", "dcbf"], [cfg], (0.0, 0.2), out, maps=1, episode_s=0.5, log=lambda _: None)
+    assert s2["ran"] == [] and len(s2["already_done"]) == 4
+    # the front door: `bench stress --margins`; bad margins are refused by name
+    a = bench.build_parser().parse_args(["stress", "--margins", "0,0.2", "--methods", "goal,dcbf", "--out", out,
+                                         "--maps", "1", "--episode-s", "0.5", "--tables-only"])
+    assert a.margins == "0,0.2" and bench.main(a) == 0
+    assert bench.main(argparse.Namespace(which="stress", margins="0,-1", quick=True)) == 2
