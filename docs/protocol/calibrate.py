@@ -5,6 +5,8 @@
 
 Runs the fixed-speed planners (APF-CPP, DWA: laws unchanged) under the `paper` protocol with the given overrides
 and prints SR / CR / MFCT / success-with-arrival beside the paper's panel (a) cells.
+The calibration of 2026-12-16 ran the settings now called `apf_tuned` / `dwa_tuned` (before the baselines were
+frozen); `--methods apf_tuned,dwa_tuned` repeats it, the default `apf,dwa` runs the frozen planners.
 """
 import argparse
 import dataclasses
@@ -47,7 +49,7 @@ def main(argv=None):
                                  scene_overrides=proto.scene_overrides(), progress=False, cache=cache)
             rows.append(r["maps"][0])
         mean = {k: sum(r[k] for r in rows) / len(rows) for k in ("sr", "cr", "mfct", "arrival", "arrival_safe")}
-        ref = PAPER_A.get(a.agents, {}).get(m)
+        ref = PAPER_A.get(a.agents, {}).get(m.removesuffix("_tuned"))
         refs = f"  paper SR {ref[0]:.1f} CR {ref[1]:.2f} MFCT {ref[2]:.1f}" if ref else ""
         print(f"{m:5} N={a.agents} {over}: SR {100 * mean['sr']:5.1f} CR {mean['cr']:.2f} MFCT {mean['mfct']:5.1f} "
               f"arr+safe {100 * mean['arrival_safe']:5.1f} ep {rows[0]['episode_s']:.1f}s "
