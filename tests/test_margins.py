@@ -2,24 +2,44 @@
 
 from __future__ import annotations
 
-import argparse
 import os
 
 import numpy as np
 import pytest
 
 from panodp_mjx.config import ConfigError, DynamicsConfig, EvalConfig
-from panodp_mjx.studies import bench, margins, stress
+from panodp_mjx import cli
+from panodp_mjx.studies import margins, stress
 from panodp_mjx.studies.protocol import get_protocol
 
 
-def test_parse_margins_and_input_clip():
-    assert margins.parse_margins(None) == margins.DEFAULT_MARGINS == (0.0, 0.1, 0.2)
-    assert margins.parse_margins("0, 0.1,0.2") == (0.0, 0.1, 0.2)
-    for bad, why in (("0,x", "'x' is not a number"), ("-0.1", "'-0.1' must be"), ("nan", "'nan' must be"),
-                     ("0.1,0.1", "given twice")):
-        with pytest.raises(ValueError, match=why):
-            margins.parse_margins(bad)
+def _stress_config(*argv):
+    return cli.stress_config(cli.build_parser().parse_args(["bench", "stress", *argv]))
+
+
+def test_margins_option_and_input_clip(capsys):
+    assert margins.DEFAULT_MARGINS == (0.0, 0.1, 0.2) and stress.StressConfig().margins is None
+    assert _stress_config("--margins", "0, 0.1,0.2").margins == (0.0, 0.1, 0.2)
+    assert _stress_config("--set", "margins=[0,0.1,0.2]").margins == (0.0, 0.1, 0.2)  # ints read as floats
+    for bad, why in (((-0.1,), r"StressConfig.margins: \[-0.1\] must be margins >= 0 m"),
+                     ((float("nan"),), "StressConfig.margins: must be finite"),
+                     ((0.1, 0.1), r"StressConfig.margins: \[0.1\] given twice"),
+                     ((), "StressConfig.margins: must be a non-empty list")):
+        with pytest.raises(ConfigError, match=why):
+            stress.StressConfig(margins=bad)
+    with pytest.raises(ConfigError, match="StressConfig.panels: applies to the panel sweep, not the margin table"):
+        stress.StressConfig(margins=(0.0,), panels=("a",))
+    with pytest.raises(ConfigError, match="StressConfig.shard: applies to the panel sweep, not the margin table"):
+        stress.StressConfig(margins=(0.0,), shard=(1, 2))
+    # with margins, --configs may name any panel's keys (a-d); without, only the sweep's panels'
+    assert stress.StressConfig(margins=(0.0,), configs=("N256_rho1_vrand_dyn0.25",)).configs
+    with pytest.raises(ConfigError, match=r"StressConfig.configs: unknown configuration\(s\) \['N256_rho1_vrand_dyn"):
+        stress.StressConfig(configs=("N256_rho1_vrand_dyn0.25",))
+    with pytest.raises(SystemExit):  # not a number: the flag's own parser
+        _stress_config("--margins", "0,x")
+    assert "--margins: 'x' is not a number" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="margins.run"):  # the panel sweep refuses a margin-table config
+        stress.run(stress.StressConfig(margins=(0.0,)))
     # a learned policy's margin input stays inside its training range; planners read none
     assert margins.training_margin_range("panodp") == (0.1, 0.3) == margins.training_margin_range("dpd")
     assert margins.training_margin_range("dcbf") is None
@@ -71,8 +91,11 @@ def test_toy_margin_table(tmp_path):
     # a second call loads everything
     s2 = margins.run_margins(["goal", "dcbf"], [cfg], (0.0, 0.2), out, maps=1, episode_s=0.5, log=lambda _: None)
     assert s2["ran"] == [] and len(s2["already_done"]) == 4
-    # the front door: `bench stress --margins`; bad margins are refused by name
-    a = bench.build_parser().parse_args(["stress", "--margins", "0,0.2", "--methods", "goal,dcbf", "--out", out,
-                                         "--maps", "1", "--episode-s", "0.5", "--tables-only"])
-    assert a.margins == "0,0.2" and bench.main(a) == 0
-    assert bench.main(argparse.Namespace(which="stress", margins="0,-1", quick=True)) == 2
+    # the front door: `panodp bench stress --margins` (StressConfig.margins -> margins.run); bad margins are
+    # refused by field name before any work
+    argv = ["bench", "stress", "--margins", "0,0.2", "--methods", "goal,dcbf", "--out", out, "--set", "maps=1",
+            "--episode-s", "0.5", "--tables-only"]
+    cfg = cli.stress_config(cli.build_parser().parse_args(argv))
+    assert cfg.margins == (0.0, 0.2) and cfg.methods == ("goal", "dcbf") and cfg.n_maps == 1
+    assert cli.main(argv) == 0 and os.path.exists(os.path.join(out, "margins", "margin_table.md"))
+    assert cli.main(["bench", "stress", "--quick", "--set", "margins=[0,-1]", "--out", out]) == 2

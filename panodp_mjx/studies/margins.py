@@ -1,7 +1,8 @@
 """Margin table (issue #17 item 5): the stress metrics of given methods at several violation margins.
 
-    python -m panodp_mjx.studies.bench stress --margins 0,0.1,0.2 [--methods panodp,dpd,dcbf,dwa] \
-        [--configs N256_rho1_vrand] [--protocol paper] [--maps 3] [--out DIR]
+    panodp bench stress --margins 0,0.1,0.2 [--methods panodp,dpd,dcbf,dwa] [--configs N256_rho1_vrand] \
+        [--protocol paper] [--maps 3] [--out DIR]
+    panodp bench stress --set margins=[0,0.1,0.2] ...   (StressConfig.margins; cli.py dispatches to `run(cfg)`)
 
 Every margin m is the protocol with margin_m = m (a `Protocol` variant; everything else unchanged), run with
 `stress.run_one` into DIR/margins/m<m>/runs/ (resumable; the signature holds the margin, the protocol and the
@@ -21,9 +22,7 @@ margin_summary.json.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
-import sys
 from typing import Callable, Sequence
 
 from panodp_mjx import jsonio
@@ -37,25 +36,6 @@ MARGIN_METHODS = ("panodp", "dpd", "dcbf", "dwa")  # issue #17: PanoDP, DPD†, 
 DEFAULT_CONFIG = stress.RunConfig(256, 1.0)  # (a) N = 256 = (b) rho_obs = 1: the cell shared by two panels
 QUICK_CONFIG = stress.RunConfig(64, 1.0)
 METRICS = tables.METRICS + (tables.ARRIVAL_SAFE,)
-
-
-def parse_margins(s: str | None) -> tuple[float, ...]:
-    """--margins 0,0.1,0.2 (metres, finite, >= 0, no repeats); ValueError naming the bad entry otherwise."""
-    if not s:
-        return DEFAULT_MARGINS
-    out = []
-    for x in s.split(","):
-        x = x.strip()
-        try:
-            v = float(x)
-        except ValueError:
-            raise ValueError(f"--margins: {x!r} is not a number (metres, e.g. 0,0.1,0.2)") from None
-        if not math.isfinite(v) or v < 0:
-            raise ValueError(f"--margins: {x!r} must be a finite margin >= 0 m")
-        if v in out:
-            raise ValueError(f"--margins: {x!r} is given twice")
-        out.append(v)
-    return tuple(out)
 
 
 def margin_key(m: float) -> str:
@@ -212,33 +192,26 @@ def write_margin_tables(out_dir: str, methods: Sequence[str], cfgs: Sequence[str
     return md_path, tex_path
 
 
-def main(a) -> int:
-    """`bench stress --margins M,M,...` (a = parsed args: margins, methods, configs, protocol, quick, maps, ...)."""
-    quick = bool(getattr(a, "quick", False))
-    try:
-        margins = parse_margins(getattr(a, "margins", None))
-        methods = stress.parse_methods(getattr(a, "methods", None), MARGIN_METHODS)
-        every = stress.select_panels(stress.PANEL_IDS, quick)
-        keys = stress.parse_configs(getattr(a, "configs", None), every)
-        protocol = get_protocol(getattr(a, "protocol", None))
-    except (ValueError, ConfigError) as e:
-        print(f"panodp bench stress --margins: error: {e}", file=sys.stderr)
-        return 2
-    by_key = {c.key: c for c in stress.unique_configs(every)}
-    cfgs = [by_key[k] for k in keys] if keys else [QUICK_CONFIG if quick else DEFAULT_CONFIG]
-    maps = getattr(a, "maps", None) or (1 if quick else 3)
-    episode_s = getattr(a, "episode_s", None) or (stress.QUICK_EPISODE_S if quick else None)
-    out = stress.out_dir_for(a, "stress")
-    kwargs = {m: {"checkpoint": getattr(a, f"{m}_checkpoint")} for m in stress.LEARNED_METHODS
-              if getattr(a, f"{m}_checkpoint", None)}
-    if getattr(a, "tables_only", False):
+def run(cfg: stress.StressConfig) -> int:
+    """`panodp bench stress --margins M,...` (a StressConfig with `margins`): the margin table of cfg.methods
+    (default MARGIN_METHODS) on cfg.configs (default DEFAULT_CONFIG, quick QUICK_CONFIG; keys of any panel a-d) at
+    cfg.margins, or with cfg.tables_only only its tables; 1 if a run failed. Maps, seed, episode length, protocol,
+    folder and checkpoints as the stress sweep (the StressConfig properties)."""
+    if cfg.margins is None:
+        raise ValueError("StressConfig.margins is null: that is the panel sweep, panodp_mjx.studies.stress.run(cfg)")
+    margins = tuple(float(m) for m in cfg.margins)
+    methods = list(cfg.methods) if cfg.methods is not None else list(MARGIN_METHODS)
+    by_key = {c.key: c for c in stress.unique_configs(cfg.config_panels())}
+    cfgs = [by_key[k] for k in cfg.configs] if cfg.configs else [QUICK_CONFIG if cfg.quick else DEFAULT_CONFIG]
+    protocol = get_protocol(cfg.protocol)
+    out, kwargs = cfg.out_dir, stress.checkpoint_kwargs(cfg)
+    if cfg.tables_only:
         md, tex = write_margin_tables(out, methods, cfgs, margins, protocol.name, kwargs,
                                       jsonio.read_json_or_none(os.path.join(out, "margins", "margin_summary.json")))
         print(f"wrote {md} and {tex} from the run files in {os.path.join(out, 'margins')}")
         return 0
     print(f"margin table (protocol {protocol.name}): margins {', '.join(f'{m:g}' for m in margins)} m x "
-          f"{len(methods)} methods x {len(cfgs)} configuration(s), {maps} map(s), out {out}/margins")
-    summary = run_margins(methods, cfgs, margins, out, maps=maps, seed=getattr(a, "seed", None) or 0,
-                          protocol=protocol, episode_s=episode_s, controller_kwargs=kwargs,
-                          progress=getattr(a, "episode_progress", False))
+          f"{len(methods)} methods x {len(cfgs)} configuration(s), {cfg.n_maps} map(s), out {out}/margins")
+    summary = run_margins(methods, cfgs, margins, out, maps=cfg.n_maps, seed=cfg.seed, protocol=protocol,
+                          episode_s=cfg.episode_length_s, controller_kwargs=kwargs, progress=cfg.episode_progress)
     return 1 if summary["failed"] else 0
