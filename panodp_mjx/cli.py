@@ -95,6 +95,19 @@ def _names(flag: str):
     return parse
 
 
+def _floats(flag: str):
+    """An argparse type: a comma-separated list of numbers -> tuple of floats (the config validates the values)."""
+    def parse(s):
+        out = []
+        for x in (x.strip() for x in s.split(",")):
+            try:
+                out.append(float(x))
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{flag}: {x!r} is not a number (e.g. 0,0.1,0.2)") from None
+        return tuple(out)
+    return parse
+
+
 def _shard(s):
     """--shard K/N -> (K, N)."""
     k, slash, n = s.partition("/")
@@ -299,7 +312,8 @@ def cmd_train(a) -> int:
 # Shorthand flags of the config-driven commands: (argparse attribute, config key; dotted = nested field). A flag
 # left out is absent from the parsed namespace (default SUPPRESS), so the --config file, --set or the default holds.
 STUDY_FLAGS = ("quick", "out", "methods", "seed", "panodp_checkpoint", "dpd_checkpoint", "tables_only", "quiet")
-STRESS_FLAGS = STUDY_FLAGS + ("maps", "episode_s", "shard", "configs", "protocol", "episode_progress")
+STRESS_FLAGS = STUDY_FLAGS + ("maps", "episode_s", "shard", "configs", "protocol", "episode_progress", "panels",
+                              "margins")
 OCCLUSION_FLAGS = STUDY_FLAGS + ("seeds", "drones", "horizon", "world_batch")
 RENDER_FLAGS = tuple((k, k) for k in (
     "layout", "agents", "density", "seed", "dynamic", "obstacles", "scene", "allow_outside_includes", "controller",
@@ -342,6 +356,9 @@ def cmd_bench(a) -> int:
     from panodp_mjx.studies import stress
     cfg = stress_config(a)
     check_output_folder(cfg.out)
+    if cfg.margins is not None:  # the margin table instead of the panels
+        from panodp_mjx.studies import margins
+        return margins.run(cfg)
     return stress.run(cfg)
 
 
@@ -456,6 +473,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only these configuration keys, e.g. N64_rho1_vrand,N128_rho1_vrand (default all)")
     s.add_argument("--episode-progress", action="store_true", default=argparse.SUPPRESS,
                    help="per-episode progress bars")
+    s.add_argument("--panels", type=_names("--panels"), default=argparse.SUPPRESS, metavar="a,b,c,d",
+                   help="panels to run / tabulate, from a,b,c,d (default a,b,c: the paper's; d = moving obstacles, "
+                        "beyond the paper)")
+    s.add_argument("--margins", type=_floats("--margins"), default=argparse.SUPPRESS, metavar="M,M,...",
+                   help="instead of the panels, the margin table at these violation margins in metres, e.g. "
+                        "0,0.1,0.2 (methods default panodp,dpd,dcbf,dwa; --configs default N256_rho1_vrand; "
+                        "studies/margins.py)")
     _add_protocol_arg(s, argparse.SUPPRESS)
     s.set_defaults(fn=cmd_bench)
     s = studies.add_parser("occlusion", help="the single-camera failure / veer study "
