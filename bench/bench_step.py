@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from panodp_mjx import dynamics, env as env_lib, policy, scene, sensing
+from panodp_mjx import dynamics, env as env_lib, policy, scene, sensing, train_worlds
 from panodp_mjx.config import SENSOR_BACKENDS, DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.policy_controller import PolicyController
 
@@ -51,12 +51,12 @@ def bench_train_layout(worlds: int, steps: int, res: int, k: int, backend: str =
     sensor = SensorConfig(width=res, height=res, max_candidates=k, backend=backend)
     pano = PanoramaConfig()
     dyn = DynamicsConfig()
-    template = scene.train_template(n_drones=8, max_obstacles=48, dyn=dyn)
+    template = train_worlds.train_template(n_drones=8, max_obstacles=48, dyn=dyn)
     env = env_lib.Env.create(template, dyn=dyn, sensor=sensor, pano=pano, freeze_on_collision=False)
     ctrl = _controller(sensor, pano)
     base = mjx.put_model(template.model)
-    tw = scene.sample_train_worlds(jax.random.PRNGKey(0), template.info, worlds, SceneConfig(layout="train"))
-    mxs = jax.vmap(scene.apply_train_world, in_axes=(None, None, 0))(base, template.info, tw)
+    tw = train_worlds.sample_train_worlds(jax.random.PRNGKey(0), template.info, worlds, SceneConfig(layout="train"))
+    mxs = jax.vmap(train_worlds.apply_train_world, in_axes=(None, None, 0))(base, template.info, tw)
     keys = jax.random.split(jax.random.PRNGKey(1), worlds)
 
     def init(mx, w, key):

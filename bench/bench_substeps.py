@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from panodp_mjx import dynamics, scene
+from panodp_mjx import dynamics, train_worlds
 from panodp_mjx.config import DynamicsConfig
 from panodp_mjx.provenance import device_kind, today
 
@@ -39,7 +39,7 @@ def commands(rng, t: int, n: int) -> np.ndarray:
 
 def fly(dyn: DynamicsConfig, n: int, acc, wind, noise, lag, drag) -> tuple[np.ndarray, np.ndarray]:
     """(T, n, 3) positions and velocities after each control step."""
-    world = scene.train_template(n_drones=n, max_obstacles=0, dyn=dyn)
+    world = train_worlds.train_template(n_drones=n, max_obstacles=0, dyn=dyn)
     info = world.info
     p = dynamics.DroneParams(lag_rate=jnp.asarray(lag), drag=jnp.asarray(drag), v_max=jnp.ones((n,)))
     mx = dynamics.apply_params(mjx.put_model(world.model), info, p)

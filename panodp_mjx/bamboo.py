@@ -35,7 +35,7 @@ import os
 import jax.numpy as jnp
 import numpy as np
 
-from panodp_mjx import scene as scene_lib
+from panodp_mjx import mjcf_io, scene as scene_lib
 from panodp_mjx import wind as wind_lib
 from panodp_mjx.config import DynamicsConfig, SceneConfig
 from panodp_mjx.errors import SceneError
@@ -275,11 +275,11 @@ def bamboo_forest(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
     scene_lib.check_start_spacing(start, cfg.drone_radius_m, "start")
     scene_lib.check_start_spacing(goal, cfg.drone_radius_m, "goal")
     obstacles = forest_obstacles(cfg, start, goal)
-    user = scene_lib.load_obstacles_xml(obstacles_xml) if obstacles_xml is not None else []
-    start = scene_lib.quantize_for_xml(scene_lib.rotate_points(start, cfg.yaw_rad))
-    goal = scene_lib.quantize_for_xml(scene_lib.rotate_points(goal, cfg.yaw_rad))
-    obstacles = [scene_lib.quantize_obstacle(scene_lib.rotate_obstacle(ob, cfg.yaw_rad)) for ob in obstacles]
-    user = [scene_lib.quantize_obstacle(scene_lib.rotate_obstacle(ob, cfg.yaw_rad)) for ob in user]
+    user = mjcf_io.load_obstacles_xml(obstacles_xml) if obstacles_xml is not None else []
+    start = mjcf_io.quantize_for_xml(scene_lib.rotate_points(start, cfg.yaw_rad))
+    goal = mjcf_io.quantize_for_xml(scene_lib.rotate_points(goal, cfg.yaw_rad))
+    obstacles = [mjcf_io.quantize_obstacle(scene_lib.rotate_obstacle(ob, cfg.yaw_rad)) for ob in obstacles]
+    user = [mjcf_io.quantize_obstacle(scene_lib.rotate_obstacle(ob, cfg.yaw_rad)) for ob in user]
     scene_lib.check_obstacles_clear(user, start, goal, cfg.drone_radius_m, str(obstacles_xml))
     return build_world(start, goal, obstacles + user, dyn=dyn, drone_radius=cfg.drone_radius_m, floor=True,
                        name=f"bamboo_{cfg.bamboo.pattern}_n{cfg.n_agents}_seed{cfg.seed}", drone_visual=drone_visual)

@@ -242,12 +242,12 @@ def _nested(key: str, value) -> dict:
 
 
 def cmd_scene(a) -> int:
-    from panodp_mjx import layouts, scene
+    from panodp_mjx import layouts, mjcf_io
     from panodp_mjx.config import SceneConfig
     cfg = SceneConfig(layout=a.layout, n_agents=a.agents, density=a.density, seed=a.seed, dynamic_fraction=a.dynamic,
                       yaw_rad=a.yaw)
     world = layouts.make_scene(cfg, obstacles_xml=a.obstacles)
-    scene.write_scene(world, a.out)
+    mjcf_io.write_scene(world, a.out)
     info = world.info
     print(f"wrote {a.out}: {info.n_drones} drones, {len(info.obstacle_geom)} obstacles")
     return 0

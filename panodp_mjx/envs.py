@@ -34,7 +34,7 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
-from panodp_mjx import dynamics, env as env_lib, layouts, losses, observation, policy, scene, training
+from panodp_mjx import dynamics, env as env_lib, layouts, losses, observation, policy, scene, train_worlds, training
 from panodp_mjx.config import (DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig, _check,
                                from_dict, to_dict)
 from panodp_mjx.errors import ConfigError, InputError
@@ -46,7 +46,7 @@ ENV_NAMES = ("circle_swap", "train_worlds")
 @struct.dataclass
 class EpisodeData:
     """The episode's evolving state: sim (env.EnvState), vel_hist (avg_window, N, 3) the last velocities (world
-    frame, m/s; slot step % avg_window) of l_v's running mean, layout (scene.TrainWorlds, train_worlds only)."""
+    frame, m/s; slot step % avg_window) of l_v's running mean, layout (train_worlds.TrainWorlds, train_worlds only)."""
 
     sim: env_lib.EnvState
     vel_hist: jax.Array
@@ -185,7 +185,7 @@ class PanoDPEnv:
     def _episode_model(self, data: EpisodeData) -> mjx.Model:
         mx = self._base_mx
         if data.layout is not None:
-            mx = scene.apply_train_world(mx, self.world.info, data.layout)
+            mx = train_worlds.apply_train_world(mx, self.world.info, data.layout)
         return dynamics.apply_params(mx, self.sim.info, data.sim.params)
 
     def _start(self, rng: jax.Array) -> EpisodeData:
@@ -197,10 +197,11 @@ class PanoDPEnv:
             sim = env_lib.reset(self.sim, dynamics.apply_params(self._base_mx, self.sim.info, params), k_reset,
                                 params)
             return EpisodeData(sim=sim, vel_hist=self._empty_hist())
-        tw = scene.sample_train_world(k_world, n, len(self.world.info.obstacle_geom), cfg.scene,
-                                      cfg.dyn.max_speed_mps)
+        tw = train_worlds.sample_train_world(k_world, n, len(self.world.info.obstacle_geom), cfg.scene,
+                                             cfg.dyn.max_speed_mps)
         params = dynamics.sample_params(k_par, cfg.dyn, n, v_max=tw.max_speed)
-        mx = dynamics.apply_params(scene.apply_train_world(self._base_mx, self.world.info, tw), self.sim.info, params)
+        mx = dynamics.apply_params(train_worlds.apply_train_world(self._base_mx, self.world.info, tw), self.sim.info,
+                                   params)
         margin = jax.random.uniform(k_margin, (n,), jnp.float32, *cfg.margin_range)
         sim = env_lib.reset(self.sim, mx, k_reset, params, goal_w=tw.goal_w, active=tw.active, margin=margin)
         return EpisodeData(sim=sim, vel_hist=self._empty_hist(), layout=tw)
@@ -312,8 +313,8 @@ def make(name: str, **config) -> PanoDPEnv:
             scene.episode_length_s(max(_ring_radius(world.info.start_w), 1.0), cfg.eval, cfg.dyn) * cfg.dyn.ctrl_hz))
         return PanoDPEnv(name, cfg, world, sim, steps)
     cfg = from_dict(TrainWorldsConfig, _overrides(TrainWorldsConfig, config), where="envs.make('train_worlds')")
-    world = scene.train_template(n_drones=cfg.drones_per_world, max_obstacles=cfg.max_obstacles, dyn=cfg.dyn,
-                                 drone_radius=cfg.scene.drone_radius_m)
+    world = train_worlds.train_template(n_drones=cfg.drones_per_world, max_obstacles=cfg.max_obstacles,
+                                        dyn=cfg.dyn, drone_radius=cfg.scene.drone_radius_m)
     sim = env_lib.Env.create(world, dyn=cfg.dyn, sensor=cfg.sensor, pano=cfg.pano, eval_cfg=cfg.eval,
                              freeze_on_collision=False, noise=cfg.noise)
     return PanoDPEnv(name, cfg, world, sim, cfg.horizon)

@@ -22,8 +22,8 @@ def make_scene(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
     """Builds the evaluation world of cfg.layout (see SCENE_LAYOUTS).
 
     Raises:
-      SceneError: a layout without a world builder ('train' worlds come from `scene.train_template` +
-        `scene.sample_train_worlds`).
+      SceneError: a layout without a world builder ('train' worlds come from `train_worlds.train_template` +
+        `train_worlds.sample_train_worlds`).
     """
     if cfg.layout not in SCENE_LAYOUTS:
         hint = "; training worlds are built by train_template + sample_train_worlds" if cfg.layout == "train" else ""

@@ -1,4 +1,4 @@
-"""Scene layouts: the circle-swap benchmark, randomised training worlds, user obstacle files (docs/STRESS-BENCHMARK.md).
+"""Circle-swap layout (docs/STRESS-BENCHMARK.md): drone ring, obstacle placement, scene rotation, validation.
 
 Every world is built by `world.build_world`; this module only decides where drones, goals and obstacles go.
 
@@ -7,13 +7,11 @@ Every world is built by `world.build_world`; this module only decides where dron
   opposite on the same layer. Random spheres fill the crossing disc (radius R) at density rho_obs (spheres per
   density_area_m2), outside obstacle-free clear discs around every start and goal; a fraction is moving (mocap).
   The whole scene is then rotated by yaw_rad about z around the arena centre (the world origin).
-* Training worlds (`train_template`, `sample_train_worlds`, `apply_train_world`): one fixed-structure MJX model
-  with n drone slots and M sphere slots, and a pure JAX sampler of per-world layouts (groups of 4-8 drones
-  swapping sides through a random obstacle field, one of 8 fixed swap patterns, random scene yaw).
-* User obstacles (`load_obstacles_xml`): sphere / capsule / ellipsoid / box geoms of a user MJCF file, merged
-  into a generated scene.
-* `write_scene` exports a world as plain MJCF. Building the evaluation world of cfg.layout by name
-  (`make_scene`, `SCENE_LAYOUTS`) is `layouts.py`'s job: it imports this module and `bamboo.py`.
+* Validation (`check_start_spacing`, `check_obstacles_clear`): drones too close at start / goal, user obstacles
+  that touch a start or goal; shared with `bamboo.py`.
+* User obstacle files and MJCF export are `mjcf_io.py`'s job, the training worlds `train_worlds.py`'s. Building
+  the evaluation world of cfg.layout by name (`make_scene`, `SCENE_LAYOUTS`) is `layouts.py`'s job: it imports
+  this module and `bamboo.py`.
 
 Frames: world frame (z up, floor at z = 0), lengths in m, angles in rad, speeds in m/s.
 """
@@ -21,21 +19,17 @@ Frames: world frame (z up, floor at z = 0), lengths in m, angles in rad, speeds 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import os
 from typing import Sequence
 
-import flax.struct
-import jax
-import jax.numpy as jnp
 import mujoco
 import numpy as np
 
 from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig
-from panodp_mjx import mjcf_input
 from panodp_mjx.errors import SceneError
-from panodp_mjx.world import GEOM_TYPES, Obstacle, World, WorldInfo, build_world
+from panodp_mjx.mjcf_io import load_obstacles_xml, quantize_for_xml, quantize_obstacle
+from panodp_mjx.world import GEOM_TYPES, Obstacle, World, build_world
 
 # Arena centre (world frame, m): the ring, the crossing disc and the scene rotation are centred here.
 ARENA_CENTER_W = (0.0, 0.0)
@@ -53,24 +47,8 @@ SAMPLING_MAX_ROUNDS = 64
 DYNAMIC_AMPLITUDE_XY_M = (1.0, 3.0)  # horizontal amplitude range, random direction
 DYNAMIC_AMPLITUDE_Z_M = (0.0, 0.5)  # vertical amplitude range
 DYNAMIC_FREQ_HZ = (0.05, 0.2)  # peak speed 2 pi f |amp| <= 3.8 m/s
-# mujoco.MjSpec.to_xml writes numbers with this many significant digits.
-XML_SIGNIFICANT_DIGITS = 6
-XML_ZERO_BELOW = 1e-9  # ... and writes some values below ~1e-12 as 0: round such round-off to 0
 STATIC_RGBA = (0.55, 0.55, 0.6, 1.0)
 DYNAMIC_RGBA = (0.9, 0.5, 0.2, 1.0)
-
-# Training worlds.
-TRAIN_N_DRONES = 8
-TRAIN_MAX_OBSTACLES = 64
-TRAIN_CANDIDATES_PER_SLOT = 4  # obstacle candidates drawn per slot before clear-disc rejection
-N_SWAP_PATTERNS = 8
-SWAP_PATTERNS = ("parallel", "mirror", "swap", "swap-mirror", "interleave", "cross", "circle", "shuffle")
-PARK_DRONE_Z_M = -50.0  # inactive drone slots, below the floor: never sensed by active drones
-PARK_DRONE_SPACING_M = 5.0  # parked drones are this far apart along x (no spurious drone-drone contacts)
-PARK_OBSTACLE_Z_M = -100.0  # unused obstacle slots
-PARK_OBSTACLE_SPACING_M = 5.0
-
-ALLOWED_USER_GEOMS = tuple(sorted(GEOM_TYPES))
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -172,22 +150,6 @@ def rotate_obstacle(ob: Obstacle, yaw_rad: float) -> Obstacle:
         motion = (*amp.tolist(), *motion[3:])
     return Obstacle(type=ob.type, pos=pos, size=ob.size, quat=tuple(quat.tolist()), mocap=ob.mocap,
                     motion=motion, name=ob.name, rgba=ob.rgba)
-
-
-def quantize_for_xml(x) -> np.ndarray:
-    """Rounds to XML_SIGNIFICANT_DIGITS significant digits, the precision of MuJoCo's XML writer, so a scene
-    written by `write_scene` loads back bit-identical to the generated one (changes are < 1e-5 relative)."""
-    x = np.asarray(x, np.float64)
-    out = np.array([float(f"{v:.{XML_SIGNIFICANT_DIGITS}g}") for v in x.ravel()]).reshape(x.shape)
-    return np.where(np.abs(out) < XML_ZERO_BELOW, 0.0, out)
-
-
-def quantize_obstacle(ob: Obstacle) -> Obstacle:
-    """The obstacle with position, size, orientation and motion rounded by `quantize_for_xml`."""
-    return dataclasses.replace(
-        ob, pos=tuple(quantize_for_xml(ob.pos).tolist()), size=tuple(quantize_for_xml(ob.size).tolist()),
-        quat=tuple(quantize_for_xml(ob.quat).tolist()),
-        motion=None if ob.motion is None else tuple(quantize_for_xml(ob.motion).tolist()))
 
 
 def _horizontal_distance(points_w: np.ndarray, anchors_w: np.ndarray) -> np.ndarray:
@@ -348,13 +310,13 @@ def circle_swap(cfg: SceneConfig, dyn: DynamicsConfig = DynamicsConfig(),
     Args:
       cfg: scene geometry; n_agents, density, seed, yaw_rad, dynamic_fraction and the ring fields are used.
       dyn: dynamics config (timestep, mass, nominal lag / drag).
-      obstacles_xml: optional user MJCF whose obstacle geoms (`load_obstacles_xml`) are added, given in the
+      obstacles_xml: optional user MJCF whose obstacle geoms (`mjcf_io.load_obstacles_xml`) are added, given in the
         arena frame: they are rotated with the scene by yaw_rad.
       drone_visual: add primitive quadrotor visuals (rendering only).
 
     Returns:
       The compiled world; drone i is `drone_i`, goal_w[i] is its antipode on the same layer. Coordinates are
-      rounded by `quantize_for_xml` (< 1e-5 relative) so `write_scene` round-trips exactly.
+      rounded by `mjcf_io.quantize_for_xml` (< 1e-5 relative) so `mjcf_io.write_scene` round-trips exactly.
 
     Raises:
       ConfigError: bad SceneConfig fields (raised when the config is built).
@@ -387,306 +349,6 @@ def episode_length_s(radius_m: float, ev: EvalConfig = EvalConfig(), dyn: Dynami
     lo, hi = dyn.max_speed_mps
     v_min = ev.speed_mps if ev.speed_mps is not None else (lo if ev.episode_speed == "min" else 0.5 * (lo + hi))
     return float(min(ev.time_factor * 2.0 * radius_m / v_min, ev.max_episode_s))
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# User obstacle files.
-
-
-def _geom_type_name(t: int) -> str:
-    return mujoco.mjtGeom(int(t)).name.removeprefix("mjGEOM_").lower()
-
-
-def load_obstacles_xml(path: str | os.PathLike) -> list[Obstacle]:
-    """Reads the obstacle geoms of a user MJCF file, at their global poses after compilation.
-
-    Accepted: sphere, capsule, ellipsoid and box geoms on the worldbody, on static bodies (no joints) and on mocap
-    bodies (these become mocap Obstacles without motion). Planes are skipped (the world has its own floor); lights,
-    cameras, sites, actuators etc. are ignored. Obstacle names are `user_<geom name>` or `user_geom<index>`.
-
-    Raises:
-      SceneError: unreadable file, not MJCF (URDF, HTML, empty), an include / file= path outside the file's
-        folder (mjcf_input.check_file; allowed for a mjcf_input.AllowOutside path), invalid MJCF, a joint anywhere (names the body and joint), or a geom of another
-        type (names the geom and lists the allowed types).
-    """
-    mjcf_input.check_file(path, "obstacle")
-    path = os.fspath(path)
-    try:
-        model = mujoco.MjModel.from_xml_path(path)
-    except ValueError as e:
-        raise SceneError(f"{path}: invalid MJCF ({str(e).strip()})") from None
-    if model.njnt:
-        j = 0
-        body = model.body(int(model.jnt_bodyid[j])).name or f"#{model.jnt_bodyid[j]}"
-        joint = model.joint(j).name or f"#{j}"
-        jtype = mujoco.mjtJoint(int(model.jnt_type[j])).name.removeprefix("mjJNT_").lower()
-        raise SceneError(
-            f"{path}: <body name='{body}'> has <joint name='{joint}'> (type {jtype}); obstacle bodies must be "
-            f"static (no joints) or mocap=\"true\" ({model.njnt} joint(s) in the file)")
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    obstacles = []
-    for g in range(model.ngeom):
-        tname = _geom_type_name(model.geom_type[g])
-        gname = model.geom(g).name
-        if tname == "plane":
-            continue
-        if tname not in GEOM_TYPES:
-            raise SceneError(
-                f"{path}: <geom name='{gname}'> (geom index {g}) has type='{tname}'; allowed types: "
-                f"{', '.join(ALLOWED_USER_GEOMS)} (planes are ignored)")
-        root = int(model.body_weldid[model.geom_bodyid[g]])
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, data.geom_xmat[g])
-        for what, value in (("position", data.geom_xpos[g]), ("size", model.geom_size[g]), ("orientation", quat)):
-            if not np.all(np.isfinite(value)):
-                raise SceneError(f"{path}: <geom name='{gname}'> (geom index {g}): {what} {np.round(value, 6).tolist()} "
-                                 "is not finite (NaN or inf in its own or a parent body's pos / size / quat / euler)")
-        n_size = {"sphere": 1, "capsule": 2}.get(tname, 3)
-        obstacles.append(Obstacle(
-            type=tname, pos=tuple(data.geom_xpos[g].tolist()), size=tuple(model.geom_size[g, :n_size].tolist()),
-            quat=tuple(quat.tolist()), mocap=root != 0 and model.body_mocapid[root] >= 0,
-            name=f"user_{gname}" if gname else f"user_geom{g}", rgba=tuple(model.geom_rgba[g].tolist())))
-    return obstacles
-
-
-def write_scene(world: World, path: str | os.PathLike) -> str:
-    """Writes the world as a self-contained MJCF (drones drone_0..drone_{N-1}, goals in numeric `goals`).
-
-    Loading it back with mujoco.MjModel.from_xml_path and world.info_from_model gives the same starts, goals and
-    obstacle geom ids. Obstacle motion patterns are not stored in the file (see WorldInfo.mocap_motion).
-    """
-    path = os.fspath(path)
-    try:
-        with open(path, "w") as f:
-            f.write(world.to_xml())
-    except OSError as e:
-        raise SceneError(f"{path}: cannot write scene ({e.strerror})") from None
-    return path
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# Training worlds (pure JAX sampler over one fixed-structure template).
-
-
-def _parked(n: int, z: float, spacing: float) -> np.ndarray:
-    """(n, 3) distinct parking spots along x at altitude z (m)."""
-    return np.stack([spacing * np.arange(n, dtype=np.float64), np.zeros(n), np.full(n, z)], -1)
-
-
-def train_template(n_drones: int = TRAIN_N_DRONES, max_obstacles: int = TRAIN_MAX_OBSTACLES,
-                   dyn: DynamicsConfig = DynamicsConfig(), drone_radius: float = SceneConfig().drone_radius_m,
-                   placeholder_radius_m: float = SceneConfig().obstacle_radius_m[1]) -> World:
-    """The fixed-structure training world: n_drones drone slots and max_obstacles sphere slots, all parked.
-
-    Per-world layouts from `sample_train_worlds` are written into its mjx.Model by `apply_train_world`; the
-    template's own starts / goals (info.start_w, info.goal_w) are the parking spots, not a layout.
-    """
-    if n_drones < 1 or max_obstacles < 0:
-        raise SceneError(f"train_template: need n_drones >= 1 and max_obstacles >= 0, got {n_drones}, {max_obstacles}")
-    park = _parked(n_drones, PARK_DRONE_Z_M, PARK_DRONE_SPACING_M)
-    obstacles = [Obstacle(type="sphere", pos=tuple(p), size=(placeholder_radius_m,), name=f"obstacle_{j}")
-                 for j, p in enumerate(_parked(max_obstacles, PARK_OBSTACLE_Z_M, PARK_OBSTACLE_SPACING_M).tolist())]
-    return build_world(park, park, obstacles, dyn=dyn, drone_radius=drone_radius, floor=True, name="train_template")
-
-
-@flax.struct.dataclass
-class TrainWorlds:
-    """Batched training-world layouts (world frame, m); leading axis W (or none for a single world).
-
-    Attributes:
-      body_pos: (W, n, 3) drone body positions = starts (inactive slots parked at z = PARK_DRONE_Z_M).
-      goal_w: (W, n, 3) goals (inactive: = start).
-      obstacle_pos: (W, M, 3) sphere centres (unused slots parked at z = PARK_OBSTACLE_Z_M).
-      obstacle_radius: (W, M) sphere radii.
-      obstacle_active: (W, M) bool, slot holds a real obstacle.
-      active: (W, n) bool, drone slot is in the group.
-      yaw: (W,) scene rotation psi ~ U(-psi_max, psi_max) applied about z around the arena centre (rad).
-      pattern: (W,) int32 swap pattern index into SWAP_PATTERNS.
-      max_speed: (W,) group max speed ~ U(max_speed_mps) (m/s).
-      side_distance: (W,) distance D between the two sides (m).
-    """
-
-    body_pos: jax.Array
-    goal_w: jax.Array
-    obstacle_pos: jax.Array
-    obstacle_radius: jax.Array
-    obstacle_active: jax.Array
-    active: jax.Array
-    yaw: jax.Array
-    pattern: jax.Array
-    max_speed: jax.Array
-    side_distance: jax.Array
-
-
-def _lateral(rank: jax.Array, count: jax.Array, gap: jax.Array) -> jax.Array:
-    """Centred lateral offset of slot `rank` among `count` slots `gap` apart."""
-    return (rank - 0.5 * (count - 1)) * gap
-
-
-def swap_patterns_xy(slot: jax.Array, g: jax.Array, half_d: jax.Array, gap: jax.Array,
-                     shuffle_rank: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """Start and goal xy of every slot for each of the 8 swap patterns (local frame, before yaw).
-
-    Side A is the line x = -D/2, side B is x = +D/2, drones on a side are `gap` apart along y.
-      0 parallel: all on A, goals on B at the same y.     1 mirror: all on A, goals on B at -y (paths cross).
-      2 swap: first ceil(g/2) on A, rest on B, head-on.   3 swap-mirror: as 2 with goals at -y.
-      4 interleave: even slots on A, odd on B (offset by gap/2), swap.
-      5 cross: slots round-robin on the four sides +-x, +-y at D/2, each straight across to the opposite side.
-      6 circle: g slots on a circle of radius D/2, goals antipodal.
-      7 shuffle: all on A, goals on B in a random order (shuffle_rank).
-
-    Args:
-      slot: (n,) slot indices; g: active group size (slots >= g are ignored by the caller).
-      half_d: D/2; gap: drone gap on a side; shuffle_rank: (n,) random permutation rank of the active slots.
-
-    Returns:
-      start_xy, goal_xy: (P, n, 2), P = N_SWAP_PATTERNS.
-    """
-    g = g.astype(jnp.float32)
-    slot = slot.astype(jnp.float32)
-
-    def line(x, y):
-        return jnp.stack([jnp.broadcast_to(x, y.shape), y], -1)
-
-    y_all = _lateral(slot, g, gap)
-    n_a = jnp.ceil(g / 2)
-    on_a = slot < n_a
-    y_split = jnp.where(on_a, _lateral(slot, n_a, gap), _lateral(slot - n_a, g - n_a, gap))
-    x_split = jnp.where(on_a, -half_d, half_d)
-    even = jnp.mod(slot, 2) == 0
-    n_even = jnp.ceil(g / 2)
-    y_inter = jnp.where(even, _lateral(jnp.floor(slot / 2), n_even, gap),
-                        _lateral(jnp.floor(slot / 2), g - n_even, gap) + 0.5 * gap)
-    x_inter = jnp.where(even, -half_d, half_d)
-    side = jnp.mod(slot, 4)
-    per_side = jnp.ceil((g - side) / 4)
-    lat = _lateral(jnp.floor(slot / 4), per_side, gap)
-    ang = side * (jnp.pi / 2)
-    u = jnp.stack([jnp.cos(ang), jnp.sin(ang)], -1)  # from the start side towards the opposite side
-    v = jnp.stack([-jnp.sin(ang), jnp.cos(ang)], -1)  # along the side
-    cross = -half_d * u + lat[:, None] * v
-    cross_goal = half_d * u + lat[:, None] * v
-    phi = 2.0 * jnp.pi * slot / g
-    circ = half_d * jnp.stack([jnp.cos(phi), jnp.sin(phi)], -1)
-    y_shuffle = _lateral(shuffle_rank.astype(jnp.float32), g, gap)
-
-    starts = [line(-half_d, y_all), line(-half_d, y_all), line(x_split, y_split), line(x_split, y_split),
-              line(x_inter, y_inter), cross, circ, line(-half_d, y_all)]
-    goals = [line(half_d, y_all), line(half_d, -y_all), line(-x_split, y_split), line(-x_split, -y_split),
-             line(-x_inter, y_inter), cross_goal, -circ, line(half_d, y_shuffle)]
-    return jnp.stack(starts), jnp.stack(goals)
-
-
-def _rotate_xy(p: jax.Array, yaw: jax.Array) -> jax.Array:
-    """Rotates (..., 3) points about the vertical axis through ARENA_CENTER_W by yaw (rad)."""
-    c, s = jnp.cos(yaw), jnp.sin(yaw)
-    x, y = p[..., 0] - ARENA_CENTER_W[0], p[..., 1] - ARENA_CENTER_W[1]
-    return jnp.stack([c * x - s * y + ARENA_CENTER_W[0], s * x + c * y + ARENA_CENTER_W[1], p[..., 2]], -1)
-
-
-def sample_train_world(rng: jax.Array, n_drones: int, n_obstacles: int, cfg: SceneConfig = SceneConfig(),
-                       max_speed_mps: tuple[float, float] = DynamicsConfig().max_speed_mps) -> TrainWorlds:
-    """One random training world (pure JAX; shapes static in n_drones, n_obstacles).
-
-    Layout (local frame, then rotated by psi ~ U(-train_yaw_max_rad, +train_yaw_max_rad) about z):
-      * group size g ~ U{train_group_size}, slots >= g parked; pattern ~ U{0..7} (`swap_patterns_xy`);
-        side distance D ~ U(train_side_distance_m), drone gap ~ U(train_drone_gap_m), start and goal
-        altitudes ~ U(train_altitude_m) per drone; group max speed ~ U(max_speed_mps).
-      * obstacles: rho ~ U(train_density), count round(rho D^2 / density_area_m2) clipped to n_obstacles, spheres
-        of radius U(obstacle_radius_m) uniform in the D x D square between the sides, altitude U(train_altitude_m
-        widened by ALTITUDE_MARGIN_M), surfaces >= train_clear_radius_m (horizontally) from every active start /
-        goal; TRAIN_CANDIDATES_PER_SLOT candidates per slot, slots without a valid candidate stay parked.
-    """
-    keys = jax.random.split(rng, 12)
-    g = jax.random.randint(keys[0], (), cfg.train_group_size[0], cfg.train_group_size[1] + 1)
-    g = jnp.minimum(g, n_drones)
-    pattern = jax.random.randint(keys[1], (), 0, N_SWAP_PATTERNS)
-    side_d = jax.random.uniform(keys[2], (), minval=cfg.train_side_distance_m[0], maxval=cfg.train_side_distance_m[1])
-    gap = jax.random.uniform(keys[3], (), minval=cfg.train_drone_gap_m[0], maxval=cfg.train_drone_gap_m[1])
-    yaw = jax.random.uniform(keys[4], (), minval=-cfg.train_yaw_max_rad, maxval=cfg.train_yaw_max_rad)
-    v_max = jax.random.uniform(keys[5], (), minval=max_speed_mps[0], maxval=max_speed_mps[1])
-
-    slot = jnp.arange(n_drones)
-    active = slot < g
-    order_key = jnp.where(active, jax.random.uniform(keys[6], (n_drones,)), jnp.inf)
-    shuffle_rank = jnp.argsort(jnp.argsort(order_key))
-    starts_xy, goals_xy = swap_patterns_xy(slot, g, 0.5 * side_d, gap, shuffle_rank)  # (P, n, 2)
-    alt = cfg.train_altitude_m
-    z_start = jax.random.uniform(keys[7], (n_drones,), minval=alt[0], maxval=alt[1])
-    z_goal = jax.random.uniform(keys[8], (n_drones,), minval=alt[0], maxval=alt[1])
-    start = jnp.concatenate([starts_xy[pattern], z_start[:, None]], -1)
-    goal = jnp.concatenate([goals_xy[pattern], z_goal[:, None]], -1)
-
-    n_cand = max(1, n_obstacles * TRAIN_CANDIDATES_PER_SLOT)
-    rho = jax.random.uniform(keys[9], (), minval=cfg.train_density[0], maxval=cfg.train_density[1])
-    n_obs = jnp.minimum(jnp.round(rho * side_d ** 2 / cfg.density_area_m2), n_obstacles).astype(jnp.int32)
-    half_d = 0.5 * side_d
-    lo = jnp.stack([-half_d, -half_d, jnp.float32(max(0.0, alt[0] - ALTITUDE_MARGIN_M))])
-    hi = jnp.stack([half_d, half_d, jnp.float32(alt[1] + ALTITUDE_MARGIN_M)])
-    cand = jax.random.uniform(keys[10], (n_cand, 3), minval=lo, maxval=hi)
-    cand_r = jax.random.uniform(keys[11], (n_cand,), minval=cfg.obstacle_radius_m[0], maxval=cfg.obstacle_radius_m[1])
-    anchors = jnp.concatenate([start, goal])[:, :2]
-    anchor_on = jnp.concatenate([active, active])
-    dist = jnp.linalg.norm(cand[:, None, :2] - anchors[None], axis=-1)
-    dist = jnp.min(jnp.where(anchor_on[None], dist, jnp.inf), axis=1)
-    valid = dist - cand_r >= cfg.train_clear_radius_m
-    pick = jnp.argsort(jnp.where(valid, 0, 1), stable=True)[:n_obstacles]  # valid candidates first
-    obs_on = valid[pick] & (jnp.arange(n_obstacles) < n_obs)
-
-    park_drone = jnp.asarray(_parked(n_drones, PARK_DRONE_Z_M, PARK_DRONE_SPACING_M), jnp.float32)
-    park_obs = jnp.asarray(_parked(n_obstacles, PARK_OBSTACLE_Z_M, PARK_OBSTACLE_SPACING_M), jnp.float32)
-    start = jnp.where(active[:, None], _rotate_xy(start, yaw), park_drone)
-    goal = jnp.where(active[:, None], _rotate_xy(goal, yaw), park_drone)
-    obs_pos = jnp.where(obs_on[:, None], _rotate_xy(cand[pick], yaw), park_obs)
-    obs_r = jnp.where(obs_on, cand_r[pick], cfg.obstacle_radius_m[1])
-    return TrainWorlds(body_pos=start, goal_w=goal, obstacle_pos=obs_pos, obstacle_radius=obs_r,
-                       obstacle_active=obs_on, active=active, yaw=yaw, pattern=pattern, max_speed=v_max,
-                       side_distance=side_d)
-
-
-def sample_train_worlds(rng: jax.Array, template_info: WorldInfo, n_worlds: int, cfg: SceneConfig = SceneConfig(),
-                        max_speed_mps: tuple[float, float] = DynamicsConfig().max_speed_mps) -> TrainWorlds:
-    """n_worlds independent training worlds for the template (pure JAX: jit with template_info, n_worlds closed
-    over or static). See `sample_train_world` for the layout."""
-    n_obs = len(template_info.obstacle_geom)
-    return jax.vmap(lambda k: sample_train_world(k, template_info.n_drones, n_obs, cfg, max_speed_mps))(
-        jax.random.split(rng, n_worlds))
-
-
-def apply_train_world(mx, info: WorldInfo, tw: TrainWorlds):
-    """Writes one world's layout into the template's mjx.Model (drone body_pos, sphere geom_pos / size / bounds).
-
-    `jax.vmap(apply_train_world, in_axes=(None, None, 0))` gives a fully batched model; `batch_train_worlds`
-    batches only the changed fields.
-    """
-    obs = info.obstacle_geom
-    if tw.obstacle_pos.shape[-2] != len(obs) or tw.body_pos.shape[-2] != info.n_drones:
-        raise SceneError(f"apply_train_world: layout has {tw.body_pos.shape[-2]} drones / {tw.obstacle_pos.shape[-2]} "
-                         f"obstacles, template has {info.n_drones} / {len(obs)}")
-    r = tw.obstacle_radius.astype(mx.geom_size.dtype)
-    return mx.replace(
-        body_pos=mx.body_pos.at[info.drone_body].set(tw.body_pos.astype(mx.body_pos.dtype)),
-        geom_pos=mx.geom_pos.at[obs].set(tw.obstacle_pos.astype(mx.geom_pos.dtype)),
-        geom_size=mx.geom_size.at[obs, 0].set(r),
-        geom_rbound=mx.geom_rbound.at[obs].set(r),
-        geom_aabb=mx.geom_aabb.at[obs, 3:].set(jnp.broadcast_to(r[:, None], (len(obs), 3))),
-    )
-
-
-BATCHED_MODEL_FIELDS = ("body_pos", "geom_pos", "geom_size", "geom_rbound", "geom_aabb")
-
-
-def batch_train_worlds(mx, info: WorldInfo, tws: TrainWorlds):
-    """Batched model of W layouts and its vmap in_axes (0 on BATCHED_MODEL_FIELDS, None elsewhere).
-
-    Use as `jax.vmap(mjx.step, in_axes=(in_axes, 0))(mx_batched, data_batched)`.
-    """
-    full = jax.vmap(apply_train_world, in_axes=(None, None, 0))(mx, info, tws)
-    batched = mx.replace(**{f: getattr(full, f) for f in BATCHED_MODEL_FIELDS})
-    in_axes = jax.tree_util.tree_map(lambda _: None, mx)
-    in_axes = in_axes.replace(**{f: 0 for f in BATCHED_MODEL_FIELDS})
-    return batched, in_axes
 
 
 # ---------------------------------------------------------------------------------------------------------------

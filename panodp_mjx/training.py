@@ -22,7 +22,7 @@ from jax.ad_checkpoint import checkpoint_name
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 from mujoco import mjx
 
-from panodp_mjx import dynamics, env as env_lib, losses, metrics, observation, policy, scene
+from panodp_mjx import dynamics, env as env_lib, losses, metrics, observation, policy, train_worlds
 from panodp_mjx.config import (DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig, _check)
 from panodp_mjx.losses import LossConfig
 
@@ -251,8 +251,8 @@ def make_trainer(tc: TrainConfig, devices=None) -> Trainer:
     if tc.n_worlds % len(devices):
         raise ValueError(f"TrainConfig.batch_drones: {tc.n_worlds} worlds do not split over {len(devices)} devices")
     mesh = Mesh(np.array(devices), ("data",))
-    template = scene.train_template(n_drones=tc.drones_per_world, max_obstacles=tc.max_obstacles, dyn=tc.dyn,
-                                    drone_radius=tc.scene.drone_radius_m)
+    template = train_worlds.train_template(n_drones=tc.drones_per_world, max_obstacles=tc.max_obstacles,
+                                           dyn=tc.dyn, drone_radius=tc.scene.drone_radius_m)
     pcfg = policy.policy_config(tc.variant, pano=tc.pano, sensor=tc.sensor, dpd_layout=tc.dpd_layout)
     env = env_lib.Env.create(template, dyn=tc.dyn, sensor=tc.sensor, pano=tc.pano, freeze_on_collision=False,
                              noise=True, views=pcfg.image_input == "views")
@@ -264,9 +264,9 @@ def make_trainer(tc: TrainConfig, devices=None) -> Trainer:
 
     def loss_fn(params, key):
         k_world, k_roll = jax.random.split(key)
-        tw = scene.sample_train_worlds(k_world, template.info, tc.n_worlds, tc.scene, tc.dyn.max_speed_mps)
+        tw = train_worlds.sample_train_worlds(k_world, template.info, tc.n_worlds, tc.scene, tc.dyn.max_speed_mps)
         tw = jax.lax.with_sharding_constraint(tw, world_sharding)
-        mxs = jax.vmap(scene.apply_train_world, in_axes=(None, None, 0))(base_mx, template.info, tw)
+        mxs = jax.vmap(train_worlds.apply_train_world, in_axes=(None, None, 0))(base_mx, template.info, tw)
         keys = jax.lax.with_sharding_constraint(jax.random.split(k_roll, tc.n_worlds), world_sharding)
         per, active = jax.vmap(lambda m, w, k: _world_rollout(static, params, m, w, k))(mxs, tw, keys)
         per = jax.tree_util.tree_map(_merge_worlds, per)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import bamboo, dynamics, layouts, panorama, raycast, scene, wind
+from panodp_mjx import bamboo, dynamics, layouts, mjcf_io, panorama, raycast, scene, wind
 from panodp_mjx.config import BambooConfig, DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig, WindConfig
 from panodp_mjx.world import Obstacle, build_world, info_from_model
 
@@ -51,7 +51,7 @@ def test_leaf_settings_never_move_stalks():
 def test_exported_forest_is_valid_mjcf_with_raycastable_geoms_only(tmp_path):
     cfg = small_cfg(yaw_rad=0.4)
     world = layouts.make_scene(cfg)
-    path = scene.write_scene(world, tmp_path / "bamboo.xml")
+    path = mjcf_io.write_scene(world, tmp_path / "bamboo.xml")
     model = mujoco.MjModel.from_xml_path(str(path))  # plain MuJoCo loads it
     info = info_from_model(model)
     assert info.n_drones == cfg.n_agents

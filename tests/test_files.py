@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 
-from panodp_mjx import checkpoint, cli, mjcf_input, scene
+from panodp_mjx import checkpoint, cli, mjcf_input, mjcf_io
 from panodp_mjx.controllers import make
 from panodp_mjx.errors import ConfigError, FileFormatError, SceneError
 from panodp_mjx.policy_controller import shipped_policy_dir
@@ -29,7 +29,7 @@ def folders(tmp_path):
 
 
 def test_includes_inside_the_folder_are_read(folders):
-    obs = scene.load_obstacles_xml(_include(folders / "scene" / "obs.xml", "parts/rock.xml"))
+    obs = mjcf_io.load_obstacles_xml(_include(folders / "scene" / "obs.xml", "parts/rock.xml"))
     assert [o.name for o in obs] == ["user_rock"]
 
 
@@ -41,12 +41,12 @@ def test_includes_leaving_the_folder_are_refused(folders, target):
     path = _include(folders / "scene" / "obs.xml", target)
     with pytest.raises(SceneError, match=r"obs.xml: <include file=.*> points outside the obstacle file's folder"
                                          r".*--allow-outside-includes"):
-        scene.load_obstacles_xml(path)
+        mjcf_io.load_obstacles_xml(path)
 
 
 def test_outside_includes_are_read_when_explicitly_allowed(folders):
     path = _include(folders / "scene" / "obs.xml", "../other/rock.xml")
-    assert len(scene.load_obstacles_xml(mjcf_input.allow_outside(path))) == 1
+    assert len(mjcf_io.load_obstacles_xml(mjcf_input.allow_outside(path))) == 1
 
 
 def test_mesh_and_compiler_paths_are_checked_too(folders):
@@ -71,7 +71,7 @@ def test_non_mjcf_input_is_refused_with_what_was_expected(tmp_path, text, messag
     f = tmp_path / "in.xml"
     f.write_text(text)
     with pytest.raises(SceneError, match=message):
-        scene.load_obstacles_xml(str(f))
+        mjcf_io.load_obstacles_xml(str(f))
 
 
 def test_cli_refuses_bad_obstacle_files_in_one_line_before_work(folders, capsys):

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from panodp_mjx import cli, jsonio, scene
+from panodp_mjx import cli, jsonio, mjcf_io, scene
 from panodp_mjx.config import MAX_AGENTS, EvalConfig, PanoramaConfig, SceneConfig, from_dict
 from panodp_mjx.errors import ConfigError, SceneError
 from panodp_mjx.learn import trainer
@@ -74,10 +74,10 @@ def test_obstacle_mjcf_with_a_non_finite_position_is_refused(tmp_path):
     f = tmp_path / "obs.xml"
     f.write_text('<mujoco><worldbody><geom name="rock" type="sphere" size="1" pos="nan 3 2"/></worldbody></mujoco>')
     with pytest.raises(SceneError, match=r"obs.xml: <geom name='rock' pos=\"nan 3 2\">: numbers must be finite"):
-        scene.load_obstacles_xml(str(f))
+        mjcf_io.load_obstacles_xml(str(f))
     f.write_text('<mujoco><worldbody><body name="inf" pos="0 0 1e999"><geom size="1"/></body></worldbody></mujoco>')
     with pytest.raises(SceneError, match=r"<body name='inf' pos=\"0 0 1e999\">: numbers must be finite"):
-        scene.load_obstacles_xml(str(f))
+        mjcf_io.load_obstacles_xml(str(f))
 
 
 def test_start_spacing_check_finds_the_closest_pair_across_blocks():

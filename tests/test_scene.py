@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import layouts, scene
+from panodp_mjx import layouts, mjcf_io, scene, train_worlds
 from panodp_mjx.config import EvalConfig, SceneConfig
 from panodp_mjx.errors import ConfigError, SceneError
 from panodp_mjx.world import info_from_model
 
-# Generated coordinates are rounded to 6 significant digits (scene.quantize_for_xml): geometric identities hold
+# Generated coordinates are rounded to 6 significant digits (mjcf_io.quantize_for_xml): geometric identities hold
 # to QUANT_TOL_M in metres for arenas of tens of metres.
 QUANT_TOL_M = 1e-3
 SMALL = SceneConfig(n_agents=16, min_ring_radius_m=8.0, density=1.0, seed=3)
@@ -135,7 +135,7 @@ def test_dynamic_fraction_makes_moving_mocap_obstacles_on_the_same_map():
 
 def test_xml_round_trip(tmp_path):
     world = scene.circle_swap(scene_cfg(dynamic_fraction=0.2))
-    path = scene.write_scene(world, tmp_path / "swap.xml")
+    path = mjcf_io.write_scene(world, tmp_path / "swap.xml")
     model = mujoco.MjModel.from_xml_path(path)
     info = info_from_model(model)
     assert info.n_drones == 16
@@ -182,7 +182,7 @@ def write(tmp_path, text, name="obstacles.xml"):
 
 
 def test_load_user_obstacles_global_poses(tmp_path):
-    obs = scene.load_obstacles_xml(write(tmp_path, USER_XML))
+    obs = mjcf_io.load_obstacles_xml(write(tmp_path, USER_XML))
     by_name = {o.name: o for o in obs}
     assert sorted(by_name) == ["user_ball", "user_crate", "user_geom4", "user_moving_ball", "user_pill"]
     assert by_name["user_ball"].type == "sphere" and by_name["user_ball"].size == (0.5,)
@@ -221,7 +221,7 @@ def test_user_obstacles_merged_into_circle_swap(tmp_path):
 ])
 def test_bad_user_files_are_refused_with_file_and_element(tmp_path, text, pattern):
     with pytest.raises(SceneError, match=pattern):
-        scene.load_obstacles_xml(write(tmp_path, text, "bad.xml"))
+        mjcf_io.load_obstacles_xml(write(tmp_path, text, "bad.xml"))
 
 
 def test_missing_user_file_is_refused(tmp_path):
@@ -275,24 +275,24 @@ def test_impossible_density_is_refused():
 def test_swap_patterns_are_separated_and_cross_the_field(g):
     n, half_d, gap = 8, 6.0, 1.0
     rank = jnp.argsort(jnp.argsort(jnp.where(jnp.arange(n) < g, jax.random.uniform(jax.random.key(1), (n,)), 9.0)))
-    starts, goals = map(np.asarray, scene.swap_patterns_xy(jnp.arange(n), jnp.int32(g), half_d, gap, rank))
-    assert starts.shape == goals.shape == (scene.N_SWAP_PATTERNS, n, 2)
-    for p in range(scene.N_SWAP_PATTERNS):
+    starts, goals = map(np.asarray, train_worlds.swap_patterns_xy(jnp.arange(n), jnp.int32(g), half_d, gap, rank))
+    assert starts.shape == goals.shape == (train_worlds.N_SWAP_PATTERNS, n, 2)
+    for p in range(train_worlds.N_SWAP_PATTERNS):
         for pts in (starts[p, :g], goals[p, :g]):
             d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(g) * 1e9
-            assert d.min() >= gap - 1e-5, scene.SWAP_PATTERNS[p]
+            assert d.min() >= gap - 1e-5, train_worlds.SWAP_PATTERNS[p]
         travel = np.linalg.norm(goals[p, :g] - starts[p, :g], axis=-1)
-        assert travel.min() >= 2 * half_d - 1e-5, scene.SWAP_PATTERNS[p]  # every drone crosses the field
+        assert travel.min() >= 2 * half_d - 1e-5, train_worlds.SWAP_PATTERNS[p]  # every drone crosses the field
 
 
 @pytest.fixture(scope="module")
 def template():
-    return scene.train_template(n_drones=8, max_obstacles=16)
+    return train_worlds.train_template(n_drones=8, max_obstacles=16)
 
 
 def test_sample_train_worlds_shapes_ranges_and_parking(template):
     cfg = SceneConfig()
-    sample = jax.jit(lambda k: scene.sample_train_worlds(k, template.info, 32, cfg))
+    sample = jax.jit(lambda k: train_worlds.sample_train_worlds(k, template.info, 32, cfg))
     tw = sample(jax.random.key(0))
     assert tw.body_pos.shape == tw.goal_w.shape == (32, 8, 3)
     assert tw.obstacle_pos.shape == (32, 16, 3) and tw.obstacle_radius.shape == (32, 16)
@@ -304,7 +304,8 @@ def test_sample_train_worlds_shapes_ranges_and_parking(template):
     assert len(set(np.asarray(tw.pattern))) > 3
     active, obs_on = np.asarray(tw.active), np.asarray(tw.obstacle_active)
     body, goal, obs = map(np.asarray, (tw.body_pos, tw.goal_w, tw.obstacle_pos))
-    assert np.all(body[~active, 2] == scene.PARK_DRONE_Z_M) and np.all(obs[~obs_on, 2] == scene.PARK_OBSTACLE_Z_M)
+    assert np.all(body[~active, 2] == train_worlds.PARK_DRONE_Z_M)
+    assert np.all(obs[~obs_on, 2] == train_worlds.PARK_OBSTACLE_Z_M)
     lo, hi = cfg.train_altitude_m
     assert np.all((body[active, 2] >= lo) & (body[active, 2] <= hi))
     for w in range(32):  # clear discs around active starts and goals
@@ -318,10 +319,10 @@ def test_sample_train_worlds_shapes_ranges_and_parking(template):
 def test_apply_train_world_batches_into_mjx_step(template):
     mx = mjx.put_model(template.model)
     info = template.info
-    tw = scene.sample_train_worlds(jax.random.key(1), info, 2)
-    full = jax.vmap(scene.apply_train_world, in_axes=(None, None, 0))(mx, info, tw)
+    tw = train_worlds.sample_train_worlds(jax.random.key(1), info, 2)
+    full = jax.vmap(train_worlds.apply_train_world, in_axes=(None, None, 0))(mx, info, tw)
     assert full.body_pos.shape == (2,) + mx.body_pos.shape
-    mx_b, in_axes = scene.batch_train_worlds(mx, info, tw)
+    mx_b, in_axes = train_worlds.batch_train_worlds(mx, info, tw)
     d_b = jax.vmap(lambda _: mjx.make_data(mx))(jnp.arange(2))
     d_b = jax.jit(jax.vmap(mjx.step, in_axes=(in_axes, 0)))(mx_b, d_b)
     assert d_b.qpos.shape == (2, mx.nq)

@@ -323,10 +323,10 @@ def test_veer_right_left_vertical_and_not_head_on():
 
 def test_single_drone_layouts_split_worlds():
     import jax
-    from panodp_mjx import scene
-    t = scene.train_template(n_drones=8, max_obstacles=6)
+    from panodp_mjx import train_worlds
+    t = train_worlds.train_template(n_drones=8, max_obstacles=6)
     cfg = SceneConfig(layout="train", train_group_size=(8, 8))
-    tw = scene.sample_train_worlds(jax.random.PRNGKey(0), t.info, 3, cfg)
+    tw = train_worlds.sample_train_worlds(jax.random.PRNGKey(0), t.info, 3, cfg)
     one = occlusion.single_drone_layouts(tw)
     assert one.body_pos.shape == (24, 1, 3) and one.obstacle_pos.shape == (24, 6, 3)
     np.testing.assert_array_equal(np.asarray(one.body_pos[9, 0]), np.asarray(tw.body_pos[1, 1]))

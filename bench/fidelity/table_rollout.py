@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from panodp_mjx import checkpoint, policy, policy_controller, scene, training
+from panodp_mjx import checkpoint, policy, policy_controller, train_worlds, training
 from panodp_mjx.config import from_dict
 
 
@@ -36,8 +36,8 @@ def main(argv=None):
     @jax.jit
     def run(key):
         k_world, k_roll = jax.random.split(key)
-        tw = scene.sample_train_worlds(k_world, tr.template.info, tc.n_worlds, tc.scene, tc.dyn.max_speed_mps)
-        mxs = jax.vmap(scene.apply_train_world, in_axes=(None, None, 0))(base_mx, tr.template.info, tw)
+        tw = train_worlds.sample_train_worlds(k_world, tr.template.info, tc.n_worlds, tc.scene, tc.dyn.max_speed_mps)
+        mxs = jax.vmap(train_worlds.apply_train_world, in_axes=(None, None, 0))(base_mx, tr.template.info, tw)
         keys = jax.random.split(k_roll, tc.n_worlds)
         per, active = jax.vmap(lambda m, w, k: training._world_rollout(static, ctrl.params, m, w, k))(mxs, tw, keys)
         return per, active, tw

@@ -19,7 +19,7 @@ import weakref
 import jax
 import numpy as np
 
-from panodp_mjx import dynamics, env as env_lib, panorama, scene, training
+from panodp_mjx import dynamics, env as env_lib, panorama, train_worlds, training
 from panodp_mjx.errors import ConfigError
 
 IMAGE_EVERY = 250
@@ -71,9 +71,9 @@ def _make_sampler(tr: training.Trainer):
     @jax.jit
     def sample(key):
         k_world, k_par, k_reset = jax.random.split(key, 3)
-        tw = scene.sample_train_worlds(k_world, template.info, 1, tc.scene, tc.dyn.max_speed_mps)
+        tw = train_worlds.sample_train_worlds(k_world, template.info, 1, tc.scene, tc.dyn.max_speed_mps)
         tw = jax.tree_util.tree_map(lambda x: x[0], tw)
-        mx = scene.apply_train_world(base_mx, template.info, tw)
+        mx = train_worlds.apply_train_world(base_mx, template.info, tw)
         params = dynamics.sample_params(k_par, tc.dyn, env.n, v_max=tw.max_speed)
         mx = dynamics.apply_params(mx, env.info, params)
         state = env_lib.reset(env, mx, k_reset, params, goal_w=tw.goal_w, active=tw.active)

@@ -4,15 +4,15 @@
     panodp bench occlusion [--config FILE.yaml] [--set seeds=3 --set drones=64 ...]   (OcclusionConfig)
 
 Scene (our choice; the paper only says "10 seeds x 1024 drones, T = 165", "obstacles uniformly sampled across the
-arena" and "eight start-goal pairs mirror-symmetric about the longitudinal axis"): the **training-world
-distribution with full groups** — `scene.sample_train_worlds` on an 8-slot template with train_group_size = (8, 8),
-i.e. 1024 drones = 128 worlds of 8 drones, swap pattern U{0..7}, side distance D ~ U(10, 20) m, 48 sphere slots at
-rho ~ U(0.5, 2.5) uniform in the D x D square, scene rotation psi ~ U(-0.75, 0.75) rad, one group speed
-v ~ U(0.75, 3.25) m/s per world. Each world is then mirrored (y -> -y) with probability 1/2: all patterns but
-interleave are mirror-symmetric already (shuffle in distribution), obstacles are uniform and psi is symmetric, so
-with the mirroring the *distribution* of scenes is exactly left-right symmetric and a left/right difference in the
-results cannot come from the scenes. Seed s draws the layouts from PRNGKey(s) (mirroring from fold_in(., 1)) and
-the episode noise from PRNGKey(10000 + s), identical for every condition.
+arena" and "eight start-goal pairs mirror-symmetric about the longitudinal axis"): the **training-world distribution
+with full groups** — `train_worlds.sample_train_worlds` on an 8-slot template with train_group_size = (8, 8), i.e.
+1024 drones = 128 worlds of 8 drones, swap pattern U{0..7}, side distance D ~ U(10, 20) m, 48 sphere slots at rho ~
+U(0.5, 2.5) uniform in the D x D square, scene rotation psi ~ U(-0.75, 0.75) rad, one group speed v ~ U(0.75, 3.25)
+m/s per world. Each world is then mirrored (y -> -y) with probability 1/2: all patterns but interleave are
+mirror-symmetric already (shuffle in distribution), obstacles are uniform and psi is symmetric, so with the
+mirroring the *distribution* of scenes is exactly left-right symmetric and a left/right difference in the results
+cannot come from the scenes. Seed s draws the layouts from PRNGKey(s) (mirroring from fold_in(., 1)) and the episode
+noise from PRNGKey(10000 + s), identical for every condition.
 
 Modes:
 * multi: the 8 drones of a world fly together (inter-drone encounters);
@@ -280,16 +280,16 @@ def sample_layouts(seed: int, cfg: OcclusionSize, template_info):
     straight-line prediction.
     """
     import jax
-    from panodp_mjx import scene
+    from panodp_mjx import train_worlds
     key = jax.random.PRNGKey(seed)
-    tw = scene.sample_train_worlds(key, template_info, cfg.n_worlds, cfg.scene, cfg.dyn.max_speed_mps)
+    tw = train_worlds.sample_train_worlds(key, template_info, cfg.n_worlds, cfg.scene, cfg.dyn.max_speed_mps)
     return mirror_y(tw, jax.random.bernoulli(jax.random.fold_in(key, 1), 0.5, (cfg.n_worlds,)))
 
 
 def single_drone_layouts(tw):
     """Every active drone of W multi-drone layouts as its own 1-slot world (same obstacles and group speed)."""
     import jax.numpy as jnp
-    from panodp_mjx.scene import TrainWorlds
+    from panodp_mjx.train_worlds import TrainWorlds
     W, n = tw.active.shape
     keep = np.nonzero(np.asarray(tw.active).reshape(-1))[0]
     per_world = lambda x: jnp.repeat(x, n, axis=0)[keep]
@@ -303,7 +303,7 @@ def single_drone_layouts(tw):
 def make_batch_runner(controller, template, cfg: OcclusionSize, failed_cams: tuple, record: bool):
     """A jitted f(base_mx, tws (B worlds), keys (B,)) -> per-world results (violated, arrived, active[, traj])."""
     import jax
-    from panodp_mjx import dynamics, env as env_lib, scene
+    from panodp_mjx import dynamics, env as env_lib, train_worlds
     from panodp_mjx.studies.episode import controller_sensor, controller_views
     pano = getattr(controller, "pano", None)
     kw = {"pano": pano} if pano is not None else {}
@@ -312,7 +312,7 @@ def make_batch_runner(controller, template, cfg: OcclusionSize, failed_cams: tup
     info, n = template.info, template.info.n_drones
 
     def one(mx, tw, key):
-        mx_w = scene.apply_train_world(mx, info, tw)
+        mx_w = train_worlds.apply_train_world(mx, info, tw)
         k_par, k_reset, k_ctrl, k_roll = jax.random.split(key, 4)
         params = dynamics.sample_params(k_par, cfg.dyn, n, v_max=tw.max_speed)
         mx_e = env_lib.episode_model(env, mx_w, params)
@@ -337,10 +337,10 @@ def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionSize,
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
-    from panodp_mjx import scene
-    multi_t = scene.train_template(n_drones=cfg.drones_per_world, max_obstacles=cfg.max_obstacles, dyn=cfg.dyn,
-                                   drone_radius=cfg.scene.drone_radius_m)
-    template = multi_t if mode == "multi" else scene.train_template(
+    from panodp_mjx import train_worlds
+    multi_t = train_worlds.train_template(n_drones=cfg.drones_per_world, max_obstacles=cfg.max_obstacles,
+                                          dyn=cfg.dyn, drone_radius=cfg.scene.drone_radius_m)
+    template = multi_t if mode == "multi" else train_worlds.train_template(
         n_drones=1, max_obstacles=cfg.max_obstacles, dyn=cfg.dyn, drone_radius=cfg.scene.drone_radius_m)
     record = mode == "multi"
     runner = make_batch_runner(controller, template, cfg, tuple(failed_cams), record)
