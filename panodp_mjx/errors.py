@@ -23,3 +23,7 @@ class FileFormatError(PanoDPError, ValueError):
 
 class RunDirError(PanoDPError):
     """A training run folder does not allow the requested action (new run into an old run, resume without one)."""
+
+
+class RenderError(PanoDPError):
+    """Rendering is impossible (no OpenGL backend, bad arguments)."""

@@ -3,7 +3,8 @@ makes a written scene load back bit-identical (docs/STRESS-BENCHMARK.md, docs/SC
 
 * `load_obstacles_xml`: sphere / capsule / ellipsoid / box geoms of a user MJCF file, at their global poses, to be
   merged into a generated scene (`scene.circle_swap`, `bamboo.bamboo_forest`).
-* `write_scene`: a world as a self-contained MJCF file.
+* `write_scene`: a world as a self-contained MJCF file; `load_scene_world`: such a file (or a hand-written scene) as
+  a World.
 * `quantize_for_xml`, `quantize_obstacle`: generated coordinates rounded to the precision of MuJoCo's XML writer.
 
 Frames: world frame (z up, floor at z = 0), lengths in m.
@@ -19,7 +20,7 @@ import numpy as np
 
 from panodp_mjx import mjcf_input
 from panodp_mjx.errors import SceneError
-from panodp_mjx.world import GEOM_TYPES, Obstacle, World
+from panodp_mjx.world import GEOM_TYPES, Obstacle, World, scene_info
 
 # mujoco.MjSpec.to_xml writes numbers with this many significant digits.
 XML_SIGNIFICANT_DIGITS = 6
@@ -45,7 +46,7 @@ def quantize_obstacle(ob: Obstacle) -> Obstacle:
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# User obstacle files and scene export.
+# User obstacle files, scene files.
 
 
 def _geom_type_name(t: int) -> str:
@@ -118,3 +119,14 @@ def write_scene(world: World, path: str | os.PathLike) -> str:
     except OSError as e:
         raise SceneError(f"{path}: cannot write scene ({e.strerror})") from None
     return path
+
+
+def load_scene_world(path: str) -> World:
+    """A scene file (from `panodp scene` or hand-written, docs/SCENES.md) as a World (mjcf_input.check_file first)."""
+    mjcf_input.check_file(path, "scene")
+    try:
+        spec = mujoco.MjSpec.from_file(path)
+        model = spec.compile()
+    except ValueError as e:
+        raise SceneError(f"{path}: not a valid MJCF scene ({str(e).strip()})") from None
+    return World(spec=spec, model=model, info=scene_info(model, path))

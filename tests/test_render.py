@@ -1,5 +1,6 @@
-"""`panodp render` (panodp_mjx/studies/render.py): overlays on synthetic trajectories, attitude replay, frame timing, and a tiny
-end-to-end offscreen render that must decode back (skipped when no OpenGL backend works)."""
+"""`panodp render` (panodp_mjx/studies/render.py and its pieces: replay, render_camera, overlays, gl): overlays on
+synthetic trajectories, attitude replay, frame timing, and a tiny end-to-end offscreen render that must decode back
+(skipped when no OpenGL backend works)."""
 
 import os
 import subprocess
@@ -8,8 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from panodp_mjx.studies import render
+from panodp_mjx import errors
 from panodp_mjx.config import DynamicsConfig
+from panodp_mjx.studies import gl, overlays, render, render_camera, replay
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -24,7 +26,7 @@ def synthetic_trajectory(collided_at_end):
     arrived = np.zeros((t, n), bool)
     arrived[2, 5] = True
     quat = np.tile([1.0, 0.0, 0.0, 0.0], (t, n, 1))
-    return render.Trajectory(t=np.arange(t) / 15.0, pos_w=pos, yaw=np.zeros((t, n)),
+    return replay.Trajectory(t=np.arange(t) / 15.0, pos_w=pos, yaw=np.zeros((t, n)),
                              rot_wb=np.tile(np.eye(3), (t, n, 1, 1)), quat=quat, collided=collided, arrived=arrived)
 
 
@@ -37,26 +39,26 @@ def red_near(frame, px, radius):
 def test_collision_marks_exactly_on_collided_drones():
     traj = synthetic_trajectory({1, 3})
     w, h = 320, 240
-    cam = render.CameraPose.top_down((0.0, 0.0, 0.0), 30.0, 45.0, w, h)
+    cam = render_camera.CameraPose.top_down((0.0, 0.0, 0.0), 30.0, 45.0, w, h)
     px, inside = cam.project(traj.pos_w[2])
     assert inside.all()
     # Top-down camera: world +x is image right, +y is image up.
     assert px[2, 0] > px[1, 0] > px[0, 0] and px[0, 1] > px[3, 1]
-    frame = render.overlay_frame(np.zeros((h, w, 3), np.uint8), cam, traj, 2, title="test", hud=False)
-    r = int(render.mark_half_size(w, h))
+    frame = overlays.overlay_frame(np.zeros((h, w, 3), np.uint8), cam, traj, 2, title="test", hud=False)
+    r = int(overlays.mark_half_size(w, h))
     for i in range(traj.n_drones):
         if i in (1, 3):
             assert red_near(frame, px[i], r) > 10, f"no X on collided drone {i}"
         else:
             assert red_near(frame, px[i], r) == 0, f"X on drone {i}, which did not collide"
-    before = render.overlay_frame(np.zeros((h, w, 3), np.uint8), cam, traj, 1, hud=False)
+    before = overlays.overlay_frame(np.zeros((h, w, 3), np.uint8), cam, traj, 1, hud=False)
     assert all(red_near(before, p, r) == 0 for p in px)  # nobody has collided yet at sample 1
     assert traj.success_rate(2) == pytest.approx(4 / 6) and traj.success_rate(1) == 1.0
     np.testing.assert_array_equal(traj.state(2), [0, 2, 0, 2, 0, 1])
 
 
 def test_projection_matches_camera_geometry():
-    cam = render.CameraPose.top_down((1.0, 2.0, 0.0), 20.0, 90.0, 200, 100)
+    cam = render_camera.CameraPose.top_down((1.0, 2.0, 0.0), 20.0, 90.0, 200, 100)
     px, inside = cam.project(np.array([[1.0, 2.0, 0.0], [1.0, 22.0, 0.0], [1.0, 2.0, 25.0]]))
     np.testing.assert_allclose(px[0], [100.0, 50.0], atol=1e-9)  # straight below: frame centre
     assert px[1, 1] < 0 and not inside[1]  # 20 m north at 20 m height with fovy 90: beyond the top edge
@@ -71,7 +73,7 @@ def test_replay_thrust_lag_and_attitude():
     cmd[:, 1, 0] = 100.0  # drone 1 is clipped to max_accel
     frozen = np.zeros((steps, n), bool)
     frozen[30:, 1] = True
-    thrust = render.replay_thrust(cmd, frozen, dyn)
+    thrust = replay.replay_thrust(cmd, frozen, dyn)
     g = dyn.gravity_mps2
     k = 0.5 * sum(dyn.lag_rate)
     np.testing.assert_allclose(thrust[0, 0], [3.0 * (1 - np.exp(-k * dyn.ctrl_dt)), 0.0, g], rtol=1e-9)
@@ -92,7 +94,7 @@ def test_replay_thrust_lag_and_attitude():
         start_w = np.zeros((n, 3))
         goal_w = np.array([[10.0, 0.0, 0.0], [10.0, 0.0, 0.0]])
 
-    traj = render.Trajectory.from_steps(Info, Steps, dyn)
+    traj = replay.Trajectory.from_steps(Info, Steps, dyn)
     assert traj.n_samples == steps + 1
     z_b = traj.rot_wb[-1, 0, :, 2]
     assert z_b[0] > 0.25 and abs(z_b[1]) < 1e-9  # thrust axis tilted forward (+x)
@@ -102,7 +104,7 @@ def test_replay_thrust_lag_and_attitude():
 
 def test_frame_samples_timing_hold_and_cut():
     traj = synthetic_trajectory(set())
-    traj = render.Trajectory(**{**traj.__dict__, "t": np.arange(3) * (1 / 15.0)})
+    traj = replay.Trajectory(**{**traj.__dict__, "t": np.arange(3) * (1 / 15.0)})
     cfg = render.VideoConfig(fps=30.0, hold_s=0.1)
     idx = render.frame_samples(traj, cfg, 1 / 15.0)
     np.testing.assert_array_equal(idx, [0, 0, 1, 2, 2, 2, 2, 2])  # 2 samples * 2 frames, nearest, + 3 held
@@ -122,7 +124,7 @@ def decode_video(path):
 
 def _gl_backend():
     for backend in ("egl", "osmesa"):
-        ok, why = render.gl_backend_available(backend)
+        ok, why = gl.gl_backend_available(backend)
         if ok:
             return backend, ""
     return None, why
@@ -132,7 +134,7 @@ def _gl_backend():
 def test_small_render_decodes_back(tmp_path):
     backend, why = _gl_backend()
     if backend is None:
-        pytest.skip(f"no offscreen OpenGL backend ({why}); {render.GL_HELP}")
+        pytest.skip(f"no offscreen OpenGL backend ({why}); {gl.GL_HELP}")
     out = tmp_path / "tiny.mp4"
     env = {**os.environ, "MUJOCO_GL": backend, "JAX_PLATFORMS": "cpu"}
     cmd = [sys.executable, "-m", "panodp_mjx.cli", "render", "--layout", "circle-swap", "--agents", "4",
@@ -155,15 +157,15 @@ def test_saved_trajectory_round_trip_and_mismatch(tmp_path):
     res = episode.run_episode(world, make("goal"), seed=0, ev=EvalConfig(episode_s=0.4), record=True,
                               progress=False)
     meta = {"agents": 3, "seed": 0, "controller": "goal"}
-    path = render.save_trajectory(str(tmp_path / "t.npz"), res, meta)
-    back = render.load_trajectory(path, world, meta)
+    path = replay.save_trajectory(str(tmp_path / "t.npz"), res, meta)
+    back = replay.load_trajectory(path, world, meta)
     assert back.steps == res.steps and back.metrics == res.metrics
     np.testing.assert_array_equal(back.trajectory.pos_w, res.trajectory.pos_w)
     np.testing.assert_array_equal(back.trajectory.frozen, res.trajectory.frozen)
-    with pytest.raises(render.RenderError, match="other scene arguments"):
-        render.load_trajectory(path, world, {**meta, "seed": 1})
-    with pytest.raises(render.RenderError, match="no such file"):
-        render.load_trajectory(str(tmp_path / "missing.npz"), world, meta)
+    with pytest.raises(errors.RenderError, match="other scene arguments"):
+        replay.load_trajectory(path, world, {**meta, "seed": 1})
+    with pytest.raises(errors.RenderError, match="no such file"):
+        replay.load_trajectory(str(tmp_path / "missing.npz"), world, meta)
 
 
 def _render_config(*argv):
