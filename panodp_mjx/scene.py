@@ -33,8 +33,6 @@ from panodp_mjx.world import GEOM_TYPES, Obstacle, World, build_world
 
 # Arena centre (world frame, m): the ring, the crossing disc and the scene rotation are centred here.
 ARENA_CENTER_W = (0.0, 0.0)
-# Extra floor / arena extent beyond the ring radius (m), for rendering and plots.
-ARENA_MARGIN_M = 5.0
 # Obstacle centres span the flight altitudes extended by this much below and above (m).
 ALTITUDE_MARGIN_M = 1.0
 # Two drones' proxy spheres must be at least 2 * drone_radius + START_MARGIN_M apart at start / goal (m);
@@ -58,11 +56,6 @@ DYNAMIC_RGBA = (0.9, 0.5, 0.2, 1.0)
 def ring_radius(n_agents: int, cfg: SceneConfig = SceneConfig()) -> float:
     """Ring radius R(N) = max(min_ring_radius_m, ring_radius_per_sqrt_agent_m * sqrt(N)) in m."""
     return float(max(cfg.min_ring_radius_m, cfg.ring_radius_per_sqrt_agent_m * math.sqrt(n_agents)))
-
-
-def arena_radius(n_agents: int, cfg: SceneConfig = SceneConfig()) -> float:
-    """Horizontal radius of the arena (ring radius + ARENA_MARGIN_M), m."""
-    return ring_radius(n_agents, cfg) + ARENA_MARGIN_M
 
 
 def layer_counts(n_agents: int, cfg: SceneConfig = SceneConfig()) -> list[int]:

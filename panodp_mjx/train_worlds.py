@@ -220,8 +220,7 @@ def sample_train_worlds(rng: jax.Array, template_info: WorldInfo, n_worlds: int,
 def apply_train_world(mx, info: WorldInfo, tw: TrainWorlds):
     """Writes one world's layout into the template's mjx.Model (drone body_pos, sphere geom_pos / size / bounds).
 
-    `jax.vmap(apply_train_world, in_axes=(None, None, 0))` gives a fully batched model; `batch_train_worlds`
-    batches only the changed fields.
+    `jax.vmap(apply_train_world, in_axes=(None, None, 0))` gives a fully batched model (training.py).
     """
     obs = info.obstacle_geom
     if tw.obstacle_pos.shape[-2] != len(obs) or tw.body_pos.shape[-2] != info.n_drones:
@@ -235,18 +234,3 @@ def apply_train_world(mx, info: WorldInfo, tw: TrainWorlds):
         geom_rbound=mx.geom_rbound.at[obs].set(r),
         geom_aabb=mx.geom_aabb.at[obs, 3:].set(jnp.broadcast_to(r[:, None], (len(obs), 3))),
     )
-
-
-BATCHED_MODEL_FIELDS = ("body_pos", "geom_pos", "geom_size", "geom_rbound", "geom_aabb")
-
-
-def batch_train_worlds(mx, info: WorldInfo, tws: TrainWorlds):
-    """Batched model of W layouts and its vmap in_axes (0 on BATCHED_MODEL_FIELDS, None elsewhere).
-
-    Use as `jax.vmap(mjx.step, in_axes=(in_axes, 0))(mx_batched, data_batched)`.
-    """
-    full = jax.vmap(apply_train_world, in_axes=(None, None, 0))(mx, info, tws)
-    batched = mx.replace(**{f: getattr(full, f) for f in BATCHED_MODEL_FIELDS})
-    in_axes = jax.tree_util.tree_map(lambda _: None, mx)
-    in_axes = in_axes.replace(**{f: 0 for f in BATCHED_MODEL_FIELDS})
-    return batched, in_axes

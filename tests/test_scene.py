@@ -320,11 +320,10 @@ def test_apply_train_world_batches_into_mjx_step(template):
     mx = mjx.put_model(template.model)
     info = template.info
     tw = train_worlds.sample_train_worlds(jax.random.key(1), info, 2)
-    full = jax.vmap(train_worlds.apply_train_world, in_axes=(None, None, 0))(mx, info, tw)
-    assert full.body_pos.shape == (2,) + mx.body_pos.shape
-    mx_b, in_axes = train_worlds.batch_train_worlds(mx, info, tw)
+    mx_b = jax.vmap(train_worlds.apply_train_world, in_axes=(None, None, 0))(mx, info, tw)
+    assert mx_b.body_pos.shape == (2,) + mx.body_pos.shape
     d_b = jax.vmap(lambda _: mjx.make_data(mx))(jnp.arange(2))
-    d_b = jax.jit(jax.vmap(mjx.step, in_axes=(in_axes, 0)))(mx_b, d_b)
+    d_b = jax.jit(jax.vmap(mjx.step))(mx_b, d_b)
     assert d_b.qpos.shape == (2, mx.nq)
     np.testing.assert_allclose(d_b.geom_xpos[:, info.obstacle_geom], tw.obstacle_pos, atol=1e-5)
     np.testing.assert_allclose(d_b.xpos[:, info.drone_body], tw.body_pos, atol=0.01)  # one step of free fall

@@ -70,13 +70,6 @@ def pairwise(pos: jax.Array) -> tuple[jax.Array, jax.Array]:
     return dp, jnp.sum(dp * dp, axis=-1)
 
 
-def neighbour_mask(pos: jax.Array, r_sense: float = R_SENSE) -> jax.Array:
-    """(N, N) bool: j is within r_s of i, j != i (privileged, exact positions)."""
-    n = pos.shape[0]
-    _, d2 = pairwise(pos)
-    return (d2 <= r_sense * r_sense) & ~jnp.eye(n, dtype=bool)
-
-
 def neighbours(obs: Observation, k: int = K_NEIGHBOURS, r_sense: float = R_SENSE) -> Neighbours:
     """k nearest drones within r_s of every drone (exact positions and velocities; inactive drones included)."""
     pos, vel = obs.pos_w, obs.vel_w
@@ -125,13 +118,6 @@ def nominal_accel(obs: Observation, k_v: float = 2.0, v_goal: jax.Array | None =
     if v_goal is None:
         v_goal = goal_velocity_w(obs)
     return k_v * (v_goal - obs.vel_w)
-
-
-def fixed_speed_goal_velocity(obs: Observation, speed: float) -> jax.Array:
-    """Like `goal_velocity_w` with a fixed internal speed instead of the drone's v_max (DWA, APF)."""
-    delta = obs.goal_w - obs.pos_w
-    dist = jnp.linalg.norm(delta, axis=-1, keepdims=True)
-    return delta / jnp.maximum(dist, 1e-6) * jnp.minimum(dist, speed)
 
 
 def clip_norm(x: jax.Array, max_norm, eps: float = 1e-9) -> jax.Array:
@@ -185,14 +171,6 @@ def command(a_net: jax.Array, obs: Observation, a_max: float = A_MAX, drag: floa
     a = (floor_guard(a_net, obs) if floor else a_net) + drag * obs.vel_w
     a = clip_norm(jnp.nan_to_num(a), a_max)
     return jnp.where(obs.active[:, None], a, 0.0)
-
-
-def project_halfspace(u0: jax.Array, g: jax.Array, b: jax.Array, eps: float = 1e-9) -> jax.Array:
-    """Closed-form projection of u0 onto {u : g.u <= b} (batched over leading axes; g = 0 leaves u0)."""
-    viol = jnp.sum(g * u0, axis=-1) - b
-    gg = jnp.sum(g * g, axis=-1)
-    lam = jnp.where(gg > eps, jnp.maximum(viol, 0.0) / jnp.maximum(gg, eps), 0.0)
-    return u0 - lam[..., None] * g
 
 
 def hocbf_rows(dp: jax.Array, dv: jax.Array, dist_safe: jax.Array, alpha1, alpha2):
