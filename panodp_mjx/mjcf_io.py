@@ -27,6 +27,7 @@ XML_SIGNIFICANT_DIGITS = 6
 XML_ZERO_BELOW = 1e-9  # ... and writes some values below ~1e-12 as 0: round such round-off to 0
 
 ALLOWED_USER_GEOMS = tuple(sorted(GEOM_TYPES))
+GEOM_SIZE_COUNT = {"sphere": 1, "capsule": 2, "ellipsoid": 3, "box": 3}  # size entries MuJoCo reads per geom type
 
 
 def quantize_for_xml(x) -> np.ndarray:
@@ -62,8 +63,8 @@ def load_obstacles_xml(path: str | os.PathLike) -> list[Obstacle]:
 
     Raises:
       SceneError: unreadable file, not MJCF (URDF, HTML, empty), an include / file= path outside the file's
-        folder (mjcf_input.check_file; allowed for a mjcf_input.AllowOutside path), invalid MJCF, a joint anywhere (names the body and joint), or a geom of another
-        type (names the geom and lists the allowed types).
+        folder (mjcf_input.check_file; allowed for a mjcf_input.AllowOutside path), invalid MJCF, a joint anywhere
+        (names the body and joint), or a geom of another type (names the geom and lists the allowed types).
     """
     mjcf_input.check_file(path, "obstacle")
     path = os.fspath(path)
@@ -98,7 +99,7 @@ def load_obstacles_xml(path: str | os.PathLike) -> list[Obstacle]:
             if not np.all(np.isfinite(value)):
                 raise SceneError(f"{path}: <geom name='{gname}'> (geom index {g}): {what} {np.round(value, 6).tolist()} "
                                  "is not finite (NaN or inf in its own or a parent body's pos / size / quat / euler)")
-        n_size = {"sphere": 1, "capsule": 2}.get(tname, 3)
+        n_size = GEOM_SIZE_COUNT[tname]
         obstacles.append(Obstacle(
             type=tname, pos=tuple(data.geom_xpos[g].tolist()), size=tuple(model.geom_size[g, :n_size].tolist()),
             quat=tuple(quat.tolist()), mocap=root != 0 and model.body_mocapid[root] >= 0,

@@ -30,6 +30,7 @@ PARK_DRONE_Z_M = -50.0  # inactive drone slots, below the floor: never sensed by
 PARK_DRONE_SPACING_M = 5.0  # parked drones are this far apart along x (no spurious drone-drone contacts)
 PARK_OBSTACLE_Z_M = -100.0  # unused obstacle slots
 PARK_OBSTACLE_SPACING_M = 5.0
+CROSS_SIDES = 4  # pattern 'cross': slots go round-robin on the four sides +-x, +-y of the square
 
 
 def _parked(n: int, z: float, spacing: float) -> np.ndarray:
@@ -122,9 +123,9 @@ def swap_patterns_xy(slot: jax.Array, g: jax.Array, half_d: jax.Array, gap: jax.
     y_inter = jnp.where(even, _lateral(jnp.floor(slot / 2), n_even, gap),
                         _lateral(jnp.floor(slot / 2), g - n_even, gap) + 0.5 * gap)
     x_inter = jnp.where(even, -half_d, half_d)
-    side = jnp.mod(slot, 4)
-    per_side = jnp.ceil((g - side) / 4)
-    lat = _lateral(jnp.floor(slot / 4), per_side, gap)
+    side = jnp.mod(slot, CROSS_SIDES)
+    per_side = jnp.ceil((g - side) / CROSS_SIDES)
+    lat = _lateral(jnp.floor(slot / CROSS_SIDES), per_side, gap)
     ang = side * (jnp.pi / 2)
     u = jnp.stack([jnp.cos(ang), jnp.sin(ang)], -1)  # from the start side towards the opposite side
     v = jnp.stack([-jnp.sin(ang), jnp.cos(ang)], -1)  # along the side

@@ -25,7 +25,21 @@ from panodp_mjx.studies.replay import STATE_RGBA, Trajectory, mocap_positions
 from panodp_mjx.world import WorldInfo
 
 MARK_RGB = (235, 20, 20)  # collided-drone X
-TILE_LABEL_PX = 14
+MARK_MIN_HALF_PX = 4.0  # the X's half size (pixels): at least this, else MARK_HALF_PER_PX x the frame's shorter
+MARK_HALF_PER_PX = 0.014  # side + MARK_HALF_PAD_PX
+MARK_HALF_PAD_PX = 2.0
+HUD_TEXT_PER_FRAME = 32  # HUD text height = frame height / this (pixels), at least HUD_MIN_TEXT_PX
+HUD_MIN_TEXT_PX = 10
+HUD_BOX_RGBA = (0, 0, 0, 150)  # translucent black behind the HUD text ...
+LEGEND_BOX_RGBA = (0, 0, 0, 120)  # ... and behind each legend entry
+TEXT_RGBA = (255, 255, 255, 255)
+TILE_LABEL_PX = 14  # height of a depth tile's label bar (pixels)
+TILE_BG_RGB = (20, 20, 24)
+TILE_TEXT_RGB = (230, 230, 230)
+MIN_TILE_PX = 4  # a depth tile's panorama is at least this many pixels high
+DEPTH_COLORMAP = "magma"  # matplotlib colour map of the log depth (near = bright)
+WIDE_FRAME_PX = 960  # frames at least this wide hold 4 depth tiles a row, narrower ones 2
+STRIP_BG_GRAY = 12  # background grey level (0-255) of the tile strip
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -50,20 +64,20 @@ def draw_collision_marks(img: Image.Image, px: np.ndarray, mask: np.ndarray, hal
 
 def mark_half_size(width: int, height: int) -> float:
     """Half size of the collided-drone X in pixels for a frame of this size."""
-    return max(4.0, 0.014 * min(width, height) + 2.0)
+    return max(MARK_MIN_HALF_PX, MARK_HALF_PER_PX * min(width, height) + MARK_HALF_PAD_PX)
 
 
 def draw_hud(img: Image.Image, lines: Sequence[str], legend: bool = True) -> None:
     """Text box in the top-left corner and a state legend in the bottom-left corner of the image."""
     draw = ImageDraw.Draw(img, "RGBA")
-    size = max(10, int(img.height / 32))
+    size = max(HUD_MIN_TEXT_PX, int(img.height / HUD_TEXT_PER_FRAME))
     font = _font(size)
     pad = max(3, size // 3)
     widths = [draw.textlength(s, font=font) for s in lines]
     box_h = len(lines) * (size + 2) + 2 * pad
-    draw.rectangle([0, 0, max(widths, default=0) + 2 * pad, box_h], fill=(0, 0, 0, 150))
+    draw.rectangle([0, 0, max(widths, default=0) + 2 * pad, box_h], fill=HUD_BOX_RGBA)
     for j, s in enumerate(lines):
-        draw.text((pad, pad + j * (size + 2)), s, fill=(255, 255, 255, 255), font=font)
+        draw.text((pad, pad + j * (size + 2)), s, fill=TEXT_RGBA, font=font)
     if not legend:
         return
     y = img.height - size - 2 * pad
@@ -71,9 +85,9 @@ def draw_hud(img: Image.Image, lines: Sequence[str], legend: bool = True) -> Non
     for label, rgba in zip(("flying", "arrived", "collided"), STATE_RGBA):
         colour = tuple(int(255 * c) for c in rgba[:3]) + (255,)
         draw.rectangle([x - 2, y - 2, x + size * 0.7 + draw.textlength(label, font=font) + size * 0.6, y + size + 2],
-                       fill=(0, 0, 0, 120))
+                       fill=LEGEND_BOX_RGBA)
         draw.ellipse([x, y + size * 0.2, x + size * 0.6, y + size * 0.8], fill=colour)
-        draw.text((x + size * 0.8, y), label, fill=(255, 255, 255, 255), font=font)
+        draw.text((x + size * 0.8, y), label, fill=TEXT_RGBA, font=font)
         x += int(size * 1.4 + draw.textlength(label, font=font))
 
 
@@ -110,16 +124,16 @@ def depth_tile(pano_m: np.ndarray, width: int, label: str, state: int, collided:
     from matplotlib import colormaps
     d = np.clip(np.asarray(pano_m, np.float64), pano_cfg.d_min_m, pano_cfg.d_max_m)
     x = np.log(pano_cfg.d_max_m / d) / math.log(pano_cfg.d_max_m / pano_cfg.d_min_m)
-    rgb = (colormaps["magma"](x)[..., :3] * 255).astype(np.uint8)
-    h = max(4, int(round(width * pano_m.shape[0] / pano_m.shape[1])))
+    rgb = (colormaps[DEPTH_COLORMAP](x)[..., :3] * 255).astype(np.uint8)
+    h = max(MIN_TILE_PX, int(round(width * pano_m.shape[0] / pano_m.shape[1])))
     img = Image.fromarray(rgb).resize((width, h), Image.NEAREST)
-    tile = Image.new("RGB", (width, h + TILE_LABEL_PX), (20, 20, 24))
+    tile = Image.new("RGB", (width, h + TILE_LABEL_PX), TILE_BG_RGB)
     tile.paste(img, (0, TILE_LABEL_PX))
     draw = ImageDraw.Draw(tile)
     font = _font(TILE_LABEL_PX - 3)
     colour = tuple(int(255 * c) for c in STATE_RGBA[state][:3])
     draw.rectangle([2, 2, TILE_LABEL_PX - 3, TILE_LABEL_PX - 3], fill=colour)
-    draw.text((TILE_LABEL_PX + 1, 1), f"{label}  front | right | back | left", fill=(230, 230, 230), font=font)
+    draw.text((TILE_LABEL_PX + 1, 1), f"{label}  front | right | back | left", fill=TILE_TEXT_RGB, font=font)
     if collided:
         draw_collision_marks(tile, np.array([[width / 2, h / 2 + TILE_LABEL_PX]]), np.array([True]), h / 3)
     return np.asarray(tile)
@@ -129,16 +143,16 @@ def strip_layout(width: int, n_tiles: int, pano_hw: tuple[int, int]) -> tuple[in
     """(columns, tile width, strip height) of the panorama strip for n_tiles tiles under a frame `width` wide."""
     if n_tiles == 0:
         return 0, 0, 0
-    cols = min(n_tiles, 4 if width >= 960 else 2 if n_tiles > 1 else 1)
+    cols = min(n_tiles, 4 if width >= WIDE_FRAME_PX else 2 if n_tiles > 1 else 1)
     tile_w = width // cols
-    tile_h = max(4, int(round(tile_w * pano_hw[0] / pano_hw[1]))) + TILE_LABEL_PX
+    tile_h = max(MIN_TILE_PX, int(round(tile_w * pano_hw[0] / pano_hw[1]))) + TILE_LABEL_PX
     rows = -(-n_tiles // cols)
     return cols, tile_w, rows * tile_h
 
 
 def compose(main: np.ndarray, tiles: Sequence[np.ndarray], width: int, height: int, cols: int) -> np.ndarray:
     """Stacks the main view on top of the tile grid into a (height, width, 3) frame."""
-    out = np.full((height, width, 3), 12, np.uint8)
+    out = np.full((height, width, 3), STRIP_BG_GRAY, np.uint8)
     out[: main.shape[0], : main.shape[1]] = main
     y0 = main.shape[0]
     for j, tile in enumerate(tiles):

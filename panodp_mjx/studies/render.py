@@ -44,6 +44,12 @@ from panodp_mjx.world import World
 VIEWS = ("overhead", "chase")
 RENDER_LAYOUTS = ("circle-swap", "bamboo")
 MIN_FRAME_PX, MAX_FRAME_PX = 16, 8192
+MIN_MAIN_VIEW_PX = 16  # the main view above the depth tiles is at least this many pixels high
+DEFAULT_PANO_TILES = 4  # depth tiles shown by default in the overhead view (spread over the swarm)
+TRAIL_POINTS = 20  # a trail is drawn through about this many recorded samples
+EXTRA_GEOM_SLACK = 64  # spare scene geoms beyond the model's and the trails' (overlays drawn in 3D)
+GIF_COLOURS = 128  # palette size of a GIF (median cut)
+VIDEO_EXTENSIONS = (".mp4", ".mov", ".mkv", ".webm")
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -221,7 +227,8 @@ def default_pano_agents(n: int, cfg: VideoConfig) -> tuple[int, ...]:
         return tuple(int(a) for a in cfg.pano_agents)
     if cfg.view == "chase":
         return (cfg.agent,)
-    return tuple(sorted({int(i * n / min(4, n)) for i in range(min(4, n))}))
+    k = min(DEFAULT_PANO_TILES, n)
+    return tuple(sorted({int(i * n / k) for i in range(k)}))
 
 
 def render_frames(world: World, traj: Trajectory, cfg: VideoConfig, title: str = "",
@@ -249,7 +256,7 @@ def render_frames(world: World, traj: Trajectory, cfg: VideoConfig, title: str =
     width, height = cfg.width - cfg.width % 2, cfg.height - cfg.height % 2
     cols, tile_w, strip_h = strip_layout(width, len(agents), (pano.height, pano.width))
     height_main = height - strip_h
-    if height_main < 16:
+    if height_main < MIN_MAIN_VIEW_PX:
         raise RenderError(f"--height {cfg.height} leaves no room for the main view above {len(agents)} panorama tiles")
     fovy = float(world.model.vis.global_.fovy)
     cam = overhead_camera(info, width, height_main, cfg.elevation_deg, fovy)
@@ -257,8 +264,8 @@ def render_frames(world: World, traj: Trajectory, cfg: VideoConfig, title: str =
     rs = RenderScene(world.spec, info, width, height, scale, msaa=cfg.msaa, frusta=cfg.frusta,
                      shadows=cfg.view != "chase")
     trail_n = max(0, int(round(cfg.trail_s / dyn.ctrl_dt)))
-    trail_stride = max(1, trail_n // 20)
-    rs.open(height_main, width, n * (trail_n // trail_stride + 2) + 64)
+    trail_stride = max(1, trail_n // TRAIL_POINTS)
+    rs.open(height_main, width, n * (trail_n // trail_stride + 2) + EXTRA_GEOM_SLACK)
     if cfg.view == "overhead":
         rs.camera = cam
     else:
@@ -305,10 +312,10 @@ def write_frames(frames: Sequence[np.ndarray], path: str, fps: float) -> str:
     if ext == ".png":
         Image.fromarray(frames[0]).save(path, optimize=True)
     elif ext == ".gif":
-        imgs = [Image.fromarray(f).quantize(colors=128, method=Image.Quantize.MEDIANCUT) for f in frames]
+        imgs = [Image.fromarray(f).quantize(colors=GIF_COLOURS, method=Image.Quantize.MEDIANCUT) for f in frames]
         imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=int(round(1000 / fps)), loop=0,
                      optimize=True)
-    elif ext in (".mp4", ".mov", ".mkv", ".webm"):
+    elif ext in VIDEO_EXTENSIONS:
         import imageio_ffmpeg
         import mediapy
         mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())

@@ -22,6 +22,7 @@ CHASE_DISTANCE_R = 12.0  # chase camera distance in drone radii
 CHASE_ELEVATION_DEG = -18.0
 CHASE_YAW_SMOOTHING = 0.15  # exponential smoothing of the chase camera's heading per sample
 OVERHEAD_MARGIN_M = 3.0  # the overhead view frames the starts and goals plus this margin
+TOP_DOWN_NEAR_M = 0.1  # near plane of `CameraPose.top_down`
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -59,7 +60,7 @@ class CameraPose:
     def top_down(cls, center_w: Sequence[float], altitude_m: float, fovy_deg: float, width: int,
                  height: int) -> "CameraPose":
         """A camera at center_w + altitude z looking straight down, image right = world +x, up = world +y."""
-        near = 0.1
+        near = TOP_DOWN_NEAR_M
         top = near * math.tan(math.radians(fovy_deg) / 2)
         return cls(pos=np.asarray(center_w, np.float64) + np.array([0.0, 0.0, altitude_m]),
                    forward=np.array([0.0, 0.0, -1.0]), up=np.array([0.0, 1.0, 0.0]), near=near, top=top,

@@ -23,22 +23,32 @@ from panodp_mjx.world import WorldInfo, drone_name
 
 GOAL_GROUP = 3  # goal markers (render model only): translucent discs on the floor below every goal
 GOAL_MARK_Z_M = 0.02
+GOAL_MARK_RADIUS_R = 0.5  # goal disc radius in (scaled) drone radii ...
+GOAL_MARK_MIN_RADIUS_M = 0.1  # ... and at least this (m)
+GOAL_MARK_HALF_HEIGHT_M = 0.01
+GOAL_MARK_RGBA = (0.15, 0.75, 0.3, 0.35)  # translucent "arrived" green
+VISIBLE_GROUPS = (1, 0, 1, 1, 0, 0)  # geom groups drawn: obstacles 0, visuals 2, goal marks 3 (drone proxies 1 not)
 RENDER_PREFIX = "render_"
 FLOOR_RGB = ([0.36, 0.38, 0.4], [0.31, 0.33, 0.35])  # checker floor of the render model
 FLOOR_CHECK_M = 2.0  # side of one floor check (m)
 QUALITY_SLICES, QUALITY_STACKS = 12, 6  # tessellation of round geoms in large render models (MuJoCo: 28, 16)
 COARSE_ABOVE_GEOMS = 1000
 SHADOW_SIZE = 2048  # shadow map (MuJoCo default 4096): software GL cost grows fast with it
+HEADLIGHT_LEVEL = 0.3  # headlight ambient and diffuse intensity (0-1, each RGB channel)
+MIN_ZFAR = 200.0  # far clipping plane at least this many model extents away (MuJoCo visual.map.zfar)
+SKY_RGB = ([0.55, 0.7, 0.9], [0.95, 0.97, 1.0])  # gradient sky box, top and bottom colour
+TEXTURE_PX = 256  # side of the builtin sky-face and floor textures (pixels; the sky box stacks 6 faces)
+TRAIL_ALPHA = (0.15, 0.9)  # trail opacity at its oldest and newest segment
 
 
 def _add_floor_and_sky(spec: mujoco.MjSpec) -> None:
     """Checker texture on the floor plane (if any) and a gradient skybox (render model only)."""
     spec.add_texture(name=f"{RENDER_PREFIX}sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
-                     builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, rgb1=[0.55, 0.7, 0.9], rgb2=[0.95, 0.97, 1.0],
-                     width=256, height=1536)
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, rgb1=SKY_RGB[0], rgb2=SKY_RGB[1],
+                     width=TEXTURE_PX, height=6 * TEXTURE_PX)
     spec.add_texture(name=f"{RENDER_PREFIX}grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
                      builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=FLOOR_RGB[0], rgb2=FLOOR_RGB[1],
-                     width=256, height=256)
+                     width=TEXTURE_PX, height=TEXTURE_PX)
     mat = spec.add_material(name=f"{RENDER_PREFIX}floor", texrepeat=[0.5 / FLOOR_CHECK_M] * 2, texuniform=True,
                             reflectance=0.0)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = f"{RENDER_PREFIX}grid"
@@ -65,9 +75,9 @@ class RenderScene:
         spec = mujoco.MjSpec.from_string(spec.to_xml())
         spec.visual.global_.offwidth = max(int(spec.visual.global_.offwidth), width)
         spec.visual.global_.offheight = max(int(spec.visual.global_.offheight), height)
-        spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
-        spec.visual.headlight.diffuse = [0.3, 0.3, 0.3]
-        spec.visual.map.zfar = max(float(spec.visual.map.zfar), 200.0)
+        spec.visual.headlight.ambient = [HEADLIGHT_LEVEL] * 3
+        spec.visual.headlight.diffuse = [HEADLIGHT_LEVEL] * 3
+        spec.visual.map.zfar = max(float(spec.visual.map.zfar), MIN_ZFAR)
         # Software GL (llvmpipe) cost grows with triangles and samples: large scenes get coarser round geoms.
         if len(spec.geoms) > COARSE_ABOVE_GEOMS:
             spec.visual.quality.numslices = QUALITY_SLICES
@@ -84,9 +94,10 @@ class RenderScene:
             body = spec.worldbody.add_body(name=name, pos=list(info.start_w[i]), mocap=True)
             quadrotor.add_visual(body, r, frusta=frusta, scale=drone_scale)
             spec.worldbody.add_geom(name=f"{RENDER_PREFIX}goal_{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                                    size=[max(0.5 * r * drone_scale, 0.1), 0.01, 0.0],
+                                    size=[max(GOAL_MARK_RADIUS_R * r * drone_scale, GOAL_MARK_MIN_RADIUS_M),
+                                          GOAL_MARK_HALF_HEIGHT_M, 0.0],
                                     pos=[float(info.goal_w[i, 0]), float(info.goal_w[i, 1]), GOAL_MARK_Z_M],
-                                    rgba=[0.15, 0.75, 0.3, 0.35], group=GOAL_GROUP, contype=0, conaffinity=0)
+                                    rgba=list(GOAL_MARK_RGBA), group=GOAL_GROUP, contype=0, conaffinity=0)
         self.model = spec.compile()
         m = self.model
         self.data = mujoco.MjData(m)
@@ -107,7 +118,7 @@ class RenderScene:
                                               if m.body_mocapid[b] >= 0 and b not in ours), int)
         self.renderer = None
         self.option = mujoco.MjvOption()
-        self.option.geomgroup[:] = [1, 0, 1, 1, 0, 0]
+        self.option.geomgroup[:] = VISIBLE_GROUPS
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
 
@@ -151,7 +162,7 @@ def add_trails(scn: mujoco.MjvScene, trails: np.ndarray, rgba: np.ndarray, width
     n, length = trails.shape[:2]
     if length < 2:
         return
-    fade = np.linspace(0.15, 0.9, length - 1)
+    fade = np.linspace(*TRAIL_ALPHA, length - 1)
     eye = np.eye(3).ravel()
     for i in range(n):
         for j in range(length - 1):
