@@ -29,7 +29,7 @@ def test_compare_differences_spread_and_missing(tmp_path):
     assert d.diff == pytest.approx(5.0) and not d.within_spread
     g = by["goal", "N64_rho1_vrand"]
     assert g.diff == pytest.approx(0.0) and g.within_spread
-    assert missing == {"only_a": ["goal__N128_rho1_vrand"], "only_b": []}
+    assert missing == {"only_a": ["goal__N128_rho1_vrand"], "only_b": [], "other_params": []}
     s = agree.summarize(cells)["all"]
     assert (s["cells"], s["within_spread"]) == (2, 1)
     assert s["mean_abs_diff"] == pytest.approx(2.5) and s["max_abs_diff"] == pytest.approx(5.0)
@@ -52,3 +52,18 @@ def test_cli_errors_and_json(tmp_path, capsys):
     assert agree.main([str(a), str(b), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["all"]["mean_diff"] == pytest.approx(-10.0)
+
+
+def test_cells_of_other_planner_parameters_are_not_compared(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    _run(a, "dcbf", "N64_rho1_vrand", [0.9])
+    _run(b, "dcbf", "N64_rho1_vrand", [0.8])
+    _run(a, "goal", "N64_rho1_vrand", [0.1])
+    _run(b, "goal", "N64_rho1_vrand", [0.2])
+    f = b / "runs" / "dcbf__N64_rho1_vrand.json"
+    r = json.loads(f.read_text())
+    r["signature"] = {"planner": "0123456789ab"}
+    f.write_text(json.dumps(r))
+    cells, missing = agree.compare(str(a), str(b), "sr")
+    assert [c.method for c in cells] == ["goal"] and missing["other_params"] == ["dcbf__N64_rho1_vrand"]
+    assert "other weights or planner parameters" in agree.render_markdown(cells, missing, str(a), str(b), "sr")

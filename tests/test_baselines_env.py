@@ -8,7 +8,8 @@ from panodp_mjx.config import DynamicsConfig, EvalConfig
 from panodp_mjx.controllers import make
 from panodp_mjx.world import Obstacle, build_world
 
-EV = EvalConfig(speed_mps=2.0, episode_s=14.0)
+# 25 s: the frozen D-CBF (rates 3, 1 /s) resolves the head-on pair slowly; one drone arrives after 14 s
+EV = EvalConfig(speed_mps=2.0, episode_s=25.0)
 DYN = DynamicsConfig(disturbance_std_mps2=0.0, wind_std_mps=(0.0, 0.0, 0.0))
 
 

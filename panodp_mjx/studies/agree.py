@@ -46,7 +46,9 @@ class Cell:
 
 
 def compare(dir_a: str, dir_b: str, metric: str = "sr", methods=None, panels=None) -> tuple[list[Cell], dict]:
-    """(cells present in both, {"only_a": [...], "only_b": [...]}: run names present in one directory only)."""
+    """(cells present in both, {"only_a": [...], "only_b": [...], "other_params": [...]}: run names present in one
+    directory only, and cells whose two files were made with other weights or planner parameters (their
+    signatures' `policy` / `planner` digests differ), which are not compared)."""
     if metric not in METRICS:
         raise ValueError(f"--metric: unknown metric {metric!r}; choose from {', '.join(METRICS)}")
     for d in (dir_a, dir_b):
@@ -54,21 +56,24 @@ def compare(dir_a: str, dir_b: str, metric: str = "sr", methods=None, panels=Non
             raise ValueError(f"{d}: no runs/ folder (not a `panodp bench stress` result directory)")
     methods = list(methods or stress.ALL_METHODS)
     cfgs = stress.unique_configs(panels or stress.paper_panels())
-    ra, _ = stress.load_results(dir_a, methods, cfgs)
-    rb, _ = stress.load_results(dir_b, methods, cfgs)
+    ra, _ = stress.load_results(dir_a, methods, cfgs, current_only=False)
+    rb, _ = stress.load_results(dir_b, methods, cfgs, current_only=False)
     scale = METRICS[metric][1]
-    cells, only_a, only_b = [], [], []
+    cells, only_a, only_b, other = [], [], [], []
+    params = lambda r: tuple((r.get("signature") or {}).get(k) for k in ("policy", "planner"))
     for m in methods:
         for c in cfgs:
             a, b = ra.get(m, {}).get(c.key), rb.get(m, {}).get(c.key)
-            if a is not None and b is not None:
+            if a is not None and b is not None and params(a) != params(b):
+                other.append(stress.run_name(m, c))
+            elif a is not None and b is not None:
                 cells.append(Cell(m, c.key, scale * a["mean"][metric], scale * b["mean"][metric],
                                   scale * max(a["std"][metric], b["std"][metric])))
             elif a is not None:
                 only_a.append(stress.run_name(m, c))
             elif b is not None:
                 only_b.append(stress.run_name(m, c))
-    return cells, {"only_a": only_a, "only_b": only_b}
+    return cells, {"only_a": only_a, "only_b": only_b, "other_params": other}
 
 
 def summarize(cells: list[Cell]) -> dict:
@@ -99,6 +104,9 @@ def render_markdown(cells: list[Cell], missing: dict, dir_a: str, dir_b: str, me
     for k, d in (("only_a", dir_a), ("only_b", dir_b)):
         if missing.get(k):
             lines += ["", f"Only in `{d}` (not compared): {', '.join(missing[k])}"]
+    if missing.get("other_params"):
+        lines += ["", "In both, but made with other weights or planner parameters (not compared): "
+                  + ", ".join(missing["other_params"])]
     return "\n".join(lines) + "\n"
 
 

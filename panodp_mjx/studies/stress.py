@@ -333,13 +333,15 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
 
 
 def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig],
-                 controller_kwargs: dict | None = None, protocol: str = "v1") -> tuple[dict, list[str]]:
+                 controller_kwargs: dict | None = None, protocol: str = "v1",
+                 current_only: bool = True) -> tuple[dict, list[str]]:
     """({method: {config key: run JSON}} of every run file present, [names of the run files left out, with the
     reason]). A panodp / dpd file counts only if its signature's weight digest is that of the policy the method
     runs now (its --checkpoint, else the shipped one), so a table never shows an old policy's numbers under the
     method's name; likewise a privileged planner's file only if made with the planner's present parameters
     (`planner_digest`: files from before the baselines were frozen are left out). Files of another protocol than
-    `protocol` are left out too."""
+    `protocol` are left out too. current_only=False keeps files of any policy or planner parameters (for
+    comparing two result folders with each other: studies/agree.py)."""
     res, stale = {}, []
     for m in methods:
         digest = policy_digest(m, (controller_kwargs or {}).get(m)) if m in LEARNED_METHODS else None
@@ -350,6 +352,9 @@ def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]
                 continue
             if signature_protocol(r.get("signature")) != protocol:
                 stale.append(run_name(m, c) + f" (protocol {signature_protocol(r.get('signature'))})")
+                continue
+            if not current_only:
+                res.setdefault(m, {})[c.key] = r
                 continue
             if m in LEARNED_METHODS and (r.get("signature") or {}).get("policy") != digest:
                 stale.append(run_name(m, c))
