@@ -1,5 +1,5 @@
-<!-- Example user obstacles for `panodp scene --obstacles assets/example_obstacles.xml` (docs/SCENES.md).
-     Coordinates are in the arena frame (origin = arena centre, z up, metres); the scene rotates them with --yaw.
+<!-- Example user obstacles for the obstacles option of `panodp scene` (the command is in docs/SCENES.md).
+     Coordinates are in the arena frame (origin = arena centre, z up, metres); the scene rotates them by its yaw option.
      Allowed geoms: sphere, capsule, ellipsoid, box, on the worldbody, on static bodies or on mocap bodies.
      Planes are ignored (the scene has its own floor); joints are refused. -->
 <mujoco model="example_obstacles">

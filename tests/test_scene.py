@@ -1,6 +1,7 @@
 """Scene layouts: circle swap, user obstacle files, XML export, training worlds."""
 
 import math
+import os
 
 import jax
 import jax.numpy as jnp
@@ -328,3 +329,11 @@ def test_apply_train_world_batches_into_mjx_step(template):
     np.testing.assert_allclose(d_b.geom_xpos[:, info.obstacle_geom], tw.obstacle_pos, atol=1e-5)
     np.testing.assert_allclose(d_b.xpos[:, info.drone_body], tw.body_pos, atol=0.01)  # one step of free fall
     np.testing.assert_allclose(mx_b.geom_size[:, info.obstacle_geom, 0], tw.obstacle_radius)
+
+
+def test_the_example_obstacles_file_loads():
+    """assets/example_obstacles.xml, used by docs/SCENES.md's command, is valid MJCF (no '--' inside comments)."""
+    from panodp_mjx import mjcf_io
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets", "example_obstacles.xml")
+    obs = mjcf_io.load_obstacles_xml(path)
+    assert len(obs) >= 5 and {o.type for o in obs} >= {"capsule", "box"}
