@@ -371,7 +371,8 @@ def clearance_from_data(og: ObstacleGeoms, mx: Any, d: Any, active: jax.Array | 
 # ---------------------------------------------------------------------------------------------------------------
 # Episode metrics.
 
-METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "speed")
+# The per-episode metrics every result file reports, in this order (episode.evaluate, stress, agree, the tables).
+METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "arrival_safe", "speed")
 
 
 def _is_jax(*xs) -> bool:

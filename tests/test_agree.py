@@ -4,13 +4,14 @@ import json
 
 import pytest
 
+from panodp_mjx.metrics import METRIC_KEYS
 from panodp_mjx.studies import agree, stress
 
 
 def _run(d, method, key, sr_maps, cr=0.1):
     maps = [{"sr": s, "cr": cr, "mfct": 10.0, "arrival": s, "arrival_safe": s, "speed": 1.0} for s in sr_maps]
-    mean = {k: sum(m[k] for m in maps) / len(maps) for k in stress.METRIC_KEYS}
-    std = {k: (sum((m[k] - mean[k]) ** 2 for m in maps) / len(maps)) ** 0.5 for k in stress.METRIC_KEYS}
+    mean = {k: sum(m[k] for m in maps) / len(maps) for k in METRIC_KEYS}
+    std = {k: (sum((m[k] - mean[k]) ** 2 for m in maps) / len(maps)) ** 0.5 for k in METRIC_KEYS}
     stress._write_json({"method": method, "maps": maps, "mean": mean, "std": std, "device": "test"},
                        str(d / "runs" / f"{method}__{key}.json"))
 

@@ -102,4 +102,6 @@ def test_eval_table_prints_success_with_arrival():
     lines = text.split("\n")
     assert "SR+arr %" in lines[0]
     assert lines[2].split()[5] == "45.0" and lines[3].split()[5] == "nan"
-    assert "arrival_safe" in episode.METRIC_KEYS and "arrival_safe" in stress.METRIC_KEYS
+    from panodp_mjx import metrics
+    assert "arrival_safe" in metrics.METRIC_KEYS  # one list, used by episode.evaluate and stress
+    assert episode.METRIC_KEYS is stress.METRIC_KEYS is metrics.METRIC_KEYS

@@ -18,10 +18,9 @@ from tqdm.auto import tqdm
 from panodp_mjx import dynamics, env as env_lib, jsonio, metrics
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.controllers import Controller, make
+from panodp_mjx.metrics import METRIC_KEYS
 from panodp_mjx.provenance import device_kind, today, versions
 from panodp_mjx.world import World
-
-METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "arrival_safe", "speed")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -59,6 +59,7 @@ from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES, Protoc
 from panodp_mjx import jsonio
 from panodp_mjx.config import DynamicsConfig, EvalConfig, _check, _check_finite
 from panodp_mjx.controllers.base import CONTROLLER_NAMES
+from panodp_mjx.metrics import METRIC_KEYS
 from panodp_mjx.provenance import device_kind, now, today, versions
 
 PAPER_METHODS = ("panodp", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "dpd")
@@ -70,7 +71,6 @@ ALL_METHODS = PAPER_METHODS + REFERENCE_METHODS
 QUICK_METHODS = ("goal", "dcbf", "apf")
 QUICK_EPISODE_S = 15.0
 DEFAULT_OUT = "eval/results"
-METRIC_KEYS = ("sr", "cr", "mfct", "arrival", "arrival_safe", "speed")
 
 
 @dataclasses.dataclass(frozen=True)
