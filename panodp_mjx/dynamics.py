@@ -16,6 +16,7 @@ from mujoco import mjx
 
 from panodp_mjx import mjx_trace
 from panodp_mjx.config import DynamicsConfig
+from panodp_mjx.norms import clip_norm
 from panodp_mjx.world import WorldInfo
 
 mjx_trace.install()  # every mjx.step / kinematics of the project is traced through this module
@@ -82,12 +83,6 @@ def thrust_w(d: mjx.Data, info: WorldInfo) -> jax.Array:
 
 def gravity_w(dyn: DynamicsConfig) -> jax.Array:
     return jnp.array([0.0, 0.0, -dyn.gravity_mps2], jnp.float32)
-
-
-def clip_norm(v: jax.Array, max_norm: float) -> jax.Array:
-    """Scales rows of v down to at most max_norm (smooth in the direction, differentiable)."""
-    n = jnp.linalg.norm(v, axis=-1, keepdims=True)
-    return v * jnp.minimum(1.0, max_norm / jnp.maximum(n, 1e-9))
 
 
 def init_data(mx: mjx.Model, info: WorldInfo, dyn: DynamicsConfig, vel_w: jax.Array | None = None) -> mjx.Data:

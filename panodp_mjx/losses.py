@@ -10,6 +10,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from panodp_mjx.errors import ConfigError
+from panodp_mjx.norms import safe_norm
 
 TERMS = ("v", "v_hat", "col", "obj", "acc", "jrk")
 
@@ -83,13 +84,6 @@ class LossInputs:
 
 # ---------------------------------------------------------------------------------------------------------------
 # Elementwise helpers.
-
-
-def safe_norm(x: jax.Array, axis: int = -1) -> jax.Array:
-    """Euclidean norm with a zero (not NaN) gradient at x = 0."""
-    sq = jnp.sum(x * x, axis=axis)
-    pos = sq > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
 
 
 def smooth_l1(x: jax.Array, beta: float = 1.0) -> jax.Array:
@@ -255,7 +249,7 @@ def table_metrics(inp: LossInputs, altitude: jax.Array, cfg: LossConfig, dt: flo
 
 
 __all__ = [
-    "TERMS", "LossConfig", "LossInputs", "safe_norm", "smooth_l1", "running_average", "term_v", "term_v_hat",
+    "TERMS", "LossConfig", "LossInputs", "smooth_l1", "running_average", "term_v", "term_v_hat",
     "term_col", "term_obj", "term_acc", "term_jrk", "loss_terms", "total_loss", "table_metrics",
     "thrust_direction", "GRAVITY_MPS2",
 ]

@@ -35,6 +35,7 @@ import mujoco
 import numpy as np
 from flax import struct
 
+from panodp_mjx.norms import safe_norm
 from panodp_mjx.world import WorldInfo
 
 FAR = 1.0e6  # distance (m) reported when there is nothing to collide with (no obstacle, no other drone)
@@ -53,28 +54,21 @@ _TYPE_IDS = {
 # (..., 3) MuJoCo sizes. All return (...,).
 
 
-def _norm(v: jax.Array, axis: int = -1) -> jax.Array:
-    """Euclidean norm whose gradient is 0 (not NaN) at the origin."""
-    n2 = jnp.sum(v * v, axis=axis)
-    pos = n2 > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, n2, 1.0)), 0.0)
-
-
 def sphere_distance(q: jax.Array, s: jax.Array) -> jax.Array:
     """Exact signed distance to a sphere of radius s[0] centred at the origin."""
-    return _norm(q) - s[..., 0]
+    return safe_norm(q) - s[..., 0]
 
 
 def capsule_distance(q: jax.Array, s: jax.Array) -> jax.Array:
     """Exact signed distance to a capsule (radius s[0], half-length s[1] of its segment along local z)."""
     z = jnp.clip(q[..., 2], -s[..., 1], s[..., 1])
-    return _norm(q - jnp.stack([jnp.zeros_like(z), jnp.zeros_like(z), z], axis=-1)) - s[..., 0]
+    return safe_norm(q - jnp.stack([jnp.zeros_like(z), jnp.zeros_like(z), z], axis=-1)) - s[..., 0]
 
 
 def box_distance(q: jax.Array, s: jax.Array) -> jax.Array:
     """Exact signed distance to a box of half extents s (distance to the nearest face inside)."""
     e = jnp.abs(q) - s
-    outside = _norm(jnp.maximum(e, 0.0))
+    outside = safe_norm(jnp.maximum(e, 0.0))
     inside = jnp.minimum(jnp.max(e, axis=-1), 0.0)
     return outside + inside
 
@@ -96,7 +90,7 @@ def ellipsoid_distance(q: jax.Array, s: jax.Array, newton_steps: int = ELLIPSOID
     """
     s = jnp.broadcast_to(s, q.shape)
     y = jnp.abs(q)
-    k = _norm(q / s)
+    k = safe_norm(q / s)
     outside = k > 1.0
     s_min = jnp.min(s, axis=-1)
     s_max = jnp.max(s, axis=-1)
@@ -105,18 +99,18 @@ def ellipsoid_distance(q: jax.Array, s: jax.Array, newton_steps: int = ELLIPSOID
     # Outside branch, evaluated on a safe point for inside queries (no NaNs in either branch's gradient).
     y_out = jnp.where(outside[..., None], y, jnp.stack([2.0 * s_max, 0 * s_max, 0 * s_max], axis=-1))
     y_c = jax.lax.stop_gradient(y_out)
-    t = jnp.maximum(jnp.maximum(jnp.max(s * y_c - s2, axis=-1), _norm(s * y_c) - s_max * s_max), 0.0)
+    t = jnp.maximum(jnp.maximum(jnp.max(s * y_c - s2, axis=-1), safe_norm(s * y_c) - s_max * s_max), 0.0)
 
     def newton(_, t):
         v = s * y_c / (s2 + t[..., None])
-        nv = jnp.maximum(_norm(v), 1e-12)
+        nv = jnp.maximum(safe_norm(v), 1e-12)
         h = 1.0 / nv - 1.0  # H(t) = 1 / |v(t)| - 1: concave, increasing, H(t0) <= 0
         dh = jnp.sum(v * v / (s2 + t[..., None]), axis=-1) / nv ** 3
         return jnp.maximum(t - h / jnp.maximum(dh, 1e-12), t)
 
     t = jax.lax.fori_loop(0, newton_steps, newton, t)
     x = jax.lax.stop_gradient(s2 * y_c / (s2 + t[..., None]))
-    d_out = _norm(y_out - x)
+    d_out = safe_norm(y_out - x)
     d_in = (k - 1.0) * s_min
     return jnp.where(outside, d_out, d_in)
 
@@ -248,7 +242,7 @@ def obstacle_distance_and_normal(og: ObstacleGeoms, mx: Any, d_or_poses: Any, po
 
     def block(p):
         dist, g = jax.vmap(jax.value_and_grad(one))(p)
-        n = _norm(g)
+        n = safe_norm(g)
         return dist, g / jnp.where(n > 0, n, 1.0)[:, None]
 
     return _map_chunks(block, jnp.asarray(points_w), chunk)
@@ -260,7 +254,7 @@ def bounding_radius(og: ObstacleGeoms, mx: Any) -> jax.Array:
         return jnp.zeros((0,), jnp.float32)
     size = jnp.asarray(mx.geom_size)[np.asarray(og.geom, dtype=np.int32)]
     rad = {"sphere": size[:, 0], "capsule": size[:, 0] + size[:, 1], "ellipsoid": jnp.max(size, axis=-1),
-           "box": _norm(size)}
+           "box": safe_norm(size)}
     kind = np.zeros(og.n, dtype=np.int32)
     for i, sl in enumerate(og.slots):
         kind[list(sl)] = i
@@ -295,7 +289,7 @@ def drone_distances(pos_w: jax.Array, radius: jax.Array | float, active: jax.Arr
 
     def rows(block):
         p, r, i, a = block
-        dist = _norm(p[:, None, :] - pos_w[None]) - r[:, None] - radius[None]
+        dist = safe_norm(p[:, None, :] - pos_w[None]) - r[:, None] - radius[None]
         ok = active[None] & (i[:, None] != idx[None])
         c = jnp.min(jnp.where(ok, dist, FAR), axis=1, initial=FAR)
         return jnp.where(a, c, FAR)

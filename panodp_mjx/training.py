@@ -25,6 +25,7 @@ from mujoco import mjx
 from panodp_mjx import dynamics, env as env_lib, losses, metrics, observation, policy, train_worlds
 from panodp_mjx.config import (DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig, _check)
 from panodp_mjx.losses import LossConfig
+from panodp_mjx.norms import safe_norm
 
 
 REMAT_MODES = ("step", "policy")  # TrainConfig.remat
@@ -170,13 +171,13 @@ def nearest_drone_terms(pos_w, vel_w, radius, active):
     """(clearance to the nearest active other drone, approach speed toward it), (N,) each; differentiable."""
     n = pos_w.shape[0]
     rel = pos_w[None, :, :] - pos_w[:, None, :]  # j - i
-    dist = losses.safe_norm(rel) - 2.0 * radius
+    dist = safe_norm(rel) - 2.0 * radius
     mask = active[None, :] & ~jnp.eye(n, dtype=bool)
     dist = jnp.where(mask, dist, jnp.inf)
     j = jnp.argmin(jax.lax.stop_gradient(dist), axis=1)
     idx = jnp.arange(n)
     c = dist[idx, j]
-    u = rel[idx, j] / jnp.maximum(losses.safe_norm(rel[idx, j])[:, None], 1e-6)
+    u = rel[idx, j] / jnp.maximum(safe_norm(rel[idx, j])[:, None], 1e-6)
     closing = -jnp.sum((vel_w[j] - vel_w) * u, axis=-1)  # > 0 when approaching
     has = jnp.isfinite(c)
     return jnp.where(has, c, 100.0), jnp.where(has, jax.nn.relu(closing), 0.0)

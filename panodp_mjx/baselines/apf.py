@@ -23,6 +23,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.baselines import common as C
 from panodp_mjx.controllers.base import Observation
+from panodp_mjx.norms import clip_norm
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,4 +61,4 @@ class APF(C.Planner):
         f_rep = self._rep(nb.dp, nb.dist, nb.dist - r_i - nb.radius, nb.valid)
         f_rep += self._rep(ob.dp, ob.dist, ob.dist - r_i - ob.radius, ob.valid)
         a = f_att + f_rep - self.k_d * obs.vel_w
-        return carry, C.command(C.clip_norm(a, self.a_max), obs, self.a_max, self.drag, self.floor_guard)
+        return carry, C.command(clip_norm(a, self.a_max), obs, self.a_max, self.drag, self.floor_guard)

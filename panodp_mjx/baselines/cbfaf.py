@@ -24,6 +24,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.baselines import common as C
 from panodp_mjx.controllers.base import Observation
+from panodp_mjx.norms import clip_norm
 
 
 def _field(p, goal, v_max):
@@ -63,7 +64,7 @@ class CBFAF(C.Planner):
     def act(self, carry, obs: Observation, rng: jax.Array):
         nb = C.neighbours(obs, self.k_neighbours, self.r_sense)
         ob = C.obstacles(obs, self.k_obstacles, self.r_sense)
-        a_f = C.clip_norm(acceleration_field(obs, self.k_a), self.a_max)
+        a_f = clip_norm(acceleration_field(obs, self.k_a), self.a_max)
         r_i = obs.radius[:, None]
         g_nb, b_nb, _, psi_nb = C.hocbf_rows(nb.dp, nb.dv, r_i + nb.radius + self.margin, self.alpha1, self.alpha2)
         g_ob, b_ob, _, psi_ob = C.hocbf_rows(ob.dp, ob.dv, r_i + ob.radius + self.margin, self.alpha1, self.alpha2)

@@ -23,6 +23,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.config import DynamicsConfig, EvalConfig
 from panodp_mjx.controllers.base import Observation, ObstacleState, goal_velocity_w
+from panodp_mjx.norms import clip_norm
 
 _DYN = DynamicsConfig()
 A_MAX = float(_DYN.max_accel_mps2)  # 8.0 m/s^2: the env clips |a_cmd| to this
@@ -118,13 +119,6 @@ def nominal_accel(obs: Observation, k_v: float = 2.0, v_goal: jax.Array | None =
     if v_goal is None:
         v_goal = goal_velocity_w(obs)
     return k_v * (v_goal - obs.vel_w)
-
-
-def clip_norm(x: jax.Array, max_norm, eps: float = 1e-9) -> jax.Array:
-    """Scales the last axis of x down to norm <= max_norm (max_norm broadcasts against x[..., 0])."""
-    nrm = jnp.linalg.norm(x, axis=-1, keepdims=True)
-    max_norm = jnp.asarray(max_norm)[..., None] if jnp.ndim(max_norm) else max_norm
-    return x * jnp.minimum(1.0, max_norm / jnp.maximum(nrm, eps))
 
 
 @dataclasses.dataclass(frozen=True)

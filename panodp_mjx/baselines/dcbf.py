@@ -24,6 +24,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.baselines import common as C
 from panodp_mjx.controllers.base import Observation
+from panodp_mjx.norms import clip_norm
 
 
 def hocbf_filter_rows(obs: Observation, nb: C.Neighbours, ob: C.Obstacles, alpha1, alpha2, margin: float,
@@ -72,7 +73,7 @@ class DCBF(C.Planner):
     def act(self, carry, obs: Observation, rng: jax.Array):
         nb = C.neighbours(obs, self.k_neighbours, self.r_sense)
         ob = C.obstacles(obs, self.k_obstacles, self.r_sense)
-        a_nom = C.clip_norm(C.nominal_accel(obs, self.k_v), self.a_max)
+        a_nom = clip_norm(C.nominal_accel(obs, self.k_v), self.a_max)
         g, b, _ = hocbf_filter_rows(obs, nb, ob, self.alpha1, self.alpha2, self.margin, self.share, self.alpha_v,
                                     self.a_max)
         a = C.soft_qp(a_nom, g, b, self.rho, iters=self.qp_iters)

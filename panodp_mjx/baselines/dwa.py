@@ -23,6 +23,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.baselines import common as C
 from panodp_mjx.controllers.base import Observation
+from panodp_mjx.norms import clip_norm
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,7 +59,7 @@ class DWA(C.Planner):
     def act(self, carry, obs: Observation, rng: jax.Array):
         cand = self.candidates()
         v0 = obs.vel_w[:, None, :]
-        v1 = C.clip_norm(v0 + self.t_hold * cand[None], self.v_ref)  # (N, Cand, 3)
+        v1 = clip_norm(v0 + self.t_hold * cand[None], self.v_ref)  # (N, Cand, 3)
         p1 = 0.5 * (v0 + v1) * self.t_hold  # relative to p_i
         nb = C.neighbours(obs, self.k_neighbours, self.r_sense)
         ob = C.obstacles(obs, self.k_obstacles, self.r_sense)
@@ -88,6 +89,6 @@ class DWA(C.Planner):
                  + self.w_speed * speed1 / self.v_ref)
         best = jnp.argmax(jnp.where(ok, score, -jnp.inf), axis=-1)
         a_best = (jnp.take_along_axis(v1, best[:, None, None], axis=1)[:, 0] - obs.vel_w) / self.t_hold
-        brake = -C.clip_norm(obs.vel_w / self.t_hold, self.a_max)
+        brake = -clip_norm(obs.vel_w / self.t_hold, self.a_max)
         a = jnp.where(jnp.any(ok, axis=-1)[:, None], a_best, brake)
         return carry, C.command(a, obs, self.a_max, self.drag, self.floor_guard)

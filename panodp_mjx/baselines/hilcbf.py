@@ -27,6 +27,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.baselines import common as C
 from panodp_mjx.controllers.base import Observation
+from panodp_mjx.norms import clip_norm
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,7 +120,7 @@ class HILCBF(C.Planner):
         return a_vec, b, adj, big_b, k0 * inv_e
 
     def act(self, y, obs: Observation, rng: jax.Array):
-        a_nom = C.clip_norm(C.nominal_accel(obs, self.k_v), self.a_max)
+        a_nom = clip_norm(C.nominal_accel(obs, self.k_v), self.a_max)
         a_vec, b, adj, _, unit = self.shares(obs)
         aa = jnp.sum(a_vec * a_vec, -1)
         engaged = (aa > self.a_tol**2) & obs.active  # the authors skip agents with a_i = 0

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.baselines import common as C
 from panodp_mjx.controllers.base import Observation, goal_velocity_w
+from panodp_mjx.norms import clip_norm
 
 RVO_EPS = 1e-5  # RVO_EPSILON of RVO2-3D
 _TINY = 1e-12
@@ -237,5 +238,5 @@ class ORCA(C.Planner):
     def act(self, carry, obs: Observation, rng: jax.Array):
         n, q, valid = self.planes(obs)
         v_new = solve_velocities(n, q, valid, obs.v_max, goal_velocity_w(obs))
-        a = C.clip_norm(self.k_track * (v_new - obs.vel_w), self.a_max)
+        a = clip_norm(self.k_track * (v_new - obs.vel_w), self.a_max)
         return carry, C.command(a, obs, self.a_max, self.drag, self.floor_guard)

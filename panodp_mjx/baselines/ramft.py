@@ -31,6 +31,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.baselines import common as C
 from panodp_mjx.controllers.base import Observation
+from panodp_mjx.norms import clip_norm
 
 
 def _bump(z, h):
@@ -112,7 +113,7 @@ class RAMFT(C.Planner):
         f_goal = self.c_gamma * (obs.v_max[:, None] * _sigma1_vec(delta) - obs.vel_w)
 
         a = (self.c1_alpha * f_lat + c2_alpha * f_align + self.c1_beta * f_obs + c2_beta * f_obs_d + f_goal)
-        return carry, C.command(C.clip_norm(a, self.a_max), obs, self.a_max, self.drag, self.floor_guard)
+        return carry, C.command(clip_norm(a, self.a_max), obs, self.a_max, self.drag, self.floor_guard)
 
 
 def _sigma1_vec(z):
