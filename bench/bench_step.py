@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from panodp_mjx import dynamics, env as env_lib, policy, scene, sensing, train_worlds
+from panodp_mjx import env as env_lib, policy, scene, sensing, train_worlds
 from panodp_mjx.config import SENSOR_BACKENDS, DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.policy_controller import PolicyController
 
@@ -60,9 +60,7 @@ def bench_train_layout(worlds: int, steps: int, res: int, k: int, backend: str =
     keys = jax.random.split(jax.random.PRNGKey(1), worlds)
 
     def init(mx, w, key):
-        p = dynamics.sample_params(key, dyn, 8, v_max=w.max_speed)
-        mx = dynamics.apply_params(mx, template.info, p)
-        return mx, env_lib.reset(env, mx, key, p, goal_w=w.goal_w, active=w.active)
+        return env_lib.start_episode(env, mx, key, key, v_max=w.max_speed, goal_w=w.goal_w, active=w.active)
 
     mxs, states = jax.jit(jax.vmap(init))(mxs, tw, keys)
     carry = jnp.zeros((worlds, 8, ctrl.pcfg.hidden))
@@ -82,9 +80,7 @@ def bench_big(agents: int, steps: int, res: int, k: int, chunk: int, backend: st
     world = scene.circle_swap(SceneConfig(n_agents=agents, density=1.0, seed=0), dyn)
     env = env_lib.Env.create(world, dyn=dyn, sensor=sensor, pano=pano)
     ctrl = _controller(sensor, pano)
-    p = dynamics.sample_params(jax.random.PRNGKey(0), dyn, agents)
-    mx = dynamics.apply_params(mjx.put_model(world.model), world.info, p)
-    state = env_lib.reset(env, mx, jax.random.PRNGKey(1), p)
+    mx, state = env_lib.start_episode(env, mjx.put_model(world.model), jax.random.PRNGKey(0), jax.random.PRNGKey(1))
     carry = ctrl.init(agents, None)
     run = env_lib.make_rollout(env, ctrl, steps, record=False)
     f = jax.jit(lambda m, s, c, kk: _checksum(run(m, s, c, kk)))

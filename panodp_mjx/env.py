@@ -1,4 +1,4 @@
-"""Pure reset / observe / step of one world of drones, and jitted rollouts with lax.scan.
+"""Pure reset / observe / step of one world of drones, the episode start, and jitted rollouts with lax.scan.
 
 An `Env` holds only static things (world metadata, sensor tables, configs); everything that changes is in
 `EnvState`. All functions take one world (drone axis N); vmap them for many worlds.
@@ -158,6 +158,38 @@ def reset(env: Env, mx: mjx.Model, rng: jax.Array, params: dynamics.DroneParams,
                     margin=margin, active=active, frozen=~active, arrived=jnp.zeros((n,), bool),
                     step=jnp.zeros((), jnp.int32), acc=metrics.MetricAccumulator.init(n, active),
                     prev_accel_w=jnp.zeros((n, 3), jnp.float32))
+
+
+def start_episode(env: Env, mx: mjx.Model, k_params: jax.Array, k_reset: jax.Array,
+                  v_max: float | jax.Array | None = None, goal_w: jax.Array | None = None,
+                  active: jax.Array | None = None, margin: jax.Array | None = None) -> tuple[mjx.Model, EnvState]:
+    """The start of every episode (evaluation, studies, training, envs): drone parameters drawn, written into the
+    model, and the initial state.
+
+    Args:
+      env: static env. mx: the world's model before drone parameters (e.g. a training world written into the
+        template). k_params: key of `dynamics.sample_params`. k_reset: key of `reset` (wind).
+      v_max: every drone's speed (scalar or (N,)), or None to draw it per drone from env.dyn.max_speed_mps.
+      goal_w, active, margin: as in `reset` (defaults: the world's goals, all drones, eval_cfg.margin_m).
+    Returns:
+      (episode model, initial state).
+    """
+    params = dynamics.sample_params(k_params, env.dyn, env.n, v_max=v_max)
+    mx = episode_model(env, mx, params)
+    return mx, reset(env, mx, k_reset, params, goal_w=goal_w, active=active, margin=margin)
+
+
+def start_rollout(env: Env, mx: mjx.Model, controller: Controller, key: jax.Array,
+                  v_max: float | jax.Array | None = None, goal_w: jax.Array | None = None,
+                  active: jax.Array | None = None) -> tuple[mjx.Model, EnvState, Any, jax.Array]:
+    """A controller's episode from one key, split into (parameters, reset, controller, rollout) in that order.
+
+    Returns (episode model, initial state, controller carry, key for `make_rollout`'s function); `start_episode`
+    documents the other arguments.
+    """
+    k_par, k_reset, k_ctrl, k_run = jax.random.split(key, 4)
+    mx, state = start_episode(env, mx, k_par, k_reset, v_max=v_max, goal_w=goal_w, active=active)
+    return mx, state, controller.init(env.n, k_ctrl), k_run
 
 
 def _obstacle_state(env: Env, mx: mjx.Model, d: mjx.Data, t: jax.Array) -> ObstacleState:

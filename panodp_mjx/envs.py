@@ -186,24 +186,21 @@ class PanoDPEnv:
         mx = self._base_mx
         if data.layout is not None:
             mx = train_worlds.apply_train_world(mx, self.world.info, data.layout)
-        return dynamics.apply_params(mx, self.sim.info, data.sim.params)
+        return env_lib.episode_model(self.sim, mx, data.sim.params)
 
     def _start(self, rng: jax.Array) -> EpisodeData:
         """A new episode's data."""
         cfg, n = self.cfg, self.n_drones
         k_world, k_par, k_margin, k_reset = jax.random.split(rng, 4)
         if self.name == "circle_swap":
-            params = dynamics.sample_params(k_par, cfg.dyn, n, v_max=cfg.eval.speed_mps)
-            sim = env_lib.reset(self.sim, dynamics.apply_params(self._base_mx, self.sim.info, params), k_reset,
-                                params)
+            _, sim = env_lib.start_episode(self.sim, self._base_mx, k_par, k_reset, v_max=cfg.eval.speed_mps)
             return EpisodeData(sim=sim, vel_hist=self._empty_hist())
         tw = train_worlds.sample_train_world(k_world, n, len(self.world.info.obstacle_geom), cfg.scene,
                                              cfg.dyn.max_speed_mps)
-        params = dynamics.sample_params(k_par, cfg.dyn, n, v_max=tw.max_speed)
-        mx = dynamics.apply_params(train_worlds.apply_train_world(self._base_mx, self.world.info, tw), self.sim.info,
-                                   params)
+        mx_w = train_worlds.apply_train_world(self._base_mx, self.world.info, tw)
         margin = jax.random.uniform(k_margin, (n,), jnp.float32, *cfg.margin_range)
-        sim = env_lib.reset(self.sim, mx, k_reset, params, goal_w=tw.goal_w, active=tw.active, margin=margin)
+        _, sim = env_lib.start_episode(self.sim, mx_w, k_par, k_reset, v_max=tw.max_speed, goal_w=tw.goal_w,
+                                       active=tw.active, margin=margin)
         return EpisodeData(sim=sim, vel_hist=self._empty_hist(), layout=tw)
 
     def _empty_hist(self) -> jax.Array:

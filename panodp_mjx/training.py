@@ -197,15 +197,20 @@ def nearest_obstacle_terms(env: env_lib.Env, mx, d, pos_w, vel_w, radius):
 
 
 def _world_rollout(tr_static, params, mx_w, tw, key):
-    """One world's T-step rollout under the policy; returns per-step loss inputs (T, n, ...) and altitude."""
+    """One world's T-step rollout under the policy; returns per-step loss inputs (T, n, ...) and altitude.
+
+    The episode starts as every other does (env.start_episode); the loop is its own scan, not env.make_rollout,
+    because training needs what a Controller step does not give: the policy's velocity estimate and the
+    observation for the loss inputs of every step, the gradient decay of the carried state, and the remat
+    policies (TrainConfig.remat) around the step.
+    """
     tc, pcfg, env = tr_static
-    info, dyn = env.info, tc.dyn
+    info = env.info
     n = info.n_drones
     k_par, k_margin, k_reset, k_roll = jax.random.split(key, 4)
-    dparams = dynamics.sample_params(k_par, dyn, n, v_max=tw.max_speed)
-    mx_e = dynamics.apply_params(mx_w, info, dparams)
     margin = jax.random.uniform(k_margin, (n,), jnp.float32, *tc.margin_range)
-    state = env_lib.reset(env, mx_e, k_reset, dparams, goal_w=tw.goal_w, active=tw.active, margin=margin)
+    mx_e, state = env_lib.start_episode(env, mx_w, k_par, k_reset, v_max=tw.max_speed, goal_w=tw.goal_w,
+                                        active=tw.active, margin=margin)
     h = policy.initial_carry(pcfg, n)
     radius = info.drone_radius
     decay = tc.step_decay

@@ -12,7 +12,7 @@ import pytest
 import yaml
 from mujoco import mjx
 
-from panodp_mjx import checkpoint, dynamics, env as env_lib, inference, losses as L, panorama, policy as P
+from panodp_mjx import checkpoint, env as env_lib, inference, losses as L, panorama, policy as P
 from panodp_mjx import policy_controller
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SensorConfig, to_dict
 from panodp_mjx.world import Obstacle, build_world
@@ -66,11 +66,7 @@ def _two_drone_world():
 
 
 def _observation(env, world, key=jax.random.PRNGKey(0)):
-    mx = mjx.put_model(world.model)
-    params = dynamics.sample_params(key, env.dyn, env.n)
-    mx = env_lib.episode_model(env, mx, params)
-    state = env_lib.reset(env, mx, key, params)
-    return mx, state
+    return env_lib.start_episode(env, mjx.put_model(world.model), key, key)
 
 
 def test_env_hands_concat_mlp_the_views_and_the_others_the_panorama():

@@ -66,7 +66,7 @@ def test_env_feeds_the_input_margin_not_the_violation_margin():
     for ev, want in ((EvalConfig(margin_m=0.0), 0.0), (EvalConfig(margin_m=0.0, input_margin_m=0.1), 0.1),
                      (EvalConfig(margin_m=0.2), 0.2)):
         env = episode._make_env(world, ctrl, dyn, ev, None, (), None)
-        mx, state, _, _ = episode._episode_start(env, world, ctrl, 0, dyn, ev)
+        mx, state, _, _ = episode._episode_start(env, world, ctrl, 0, ev)
         obs = env_lib.observe(env, mx, state, need_image=False)
         np.testing.assert_allclose(np.asarray(obs.state_vec[:, -1]), want)  # the policy's margin input
         np.testing.assert_allclose(np.asarray(state.margin), ev.margin_m)  # violations use the margin itself

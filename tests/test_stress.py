@@ -531,7 +531,7 @@ def test_dynamic_obstacle_cell_runs_and_its_obstacles_move(tmp_path):
     assert n_obs == len(static.info.obstacle_geom) and n_moving == round(0.5 * n_obs) > 0  # same map, half moving
     ctrl = make("goal")
     env = episode._make_env(world, ctrl, dyn, ev, None, (), None)
-    mx, state, carry, key = episode._episode_start(env, world, ctrl, 0, dyn, ev)
+    mx, state, carry, key = episode._episode_start(env, world, ctrl, 0, ev)
     obs0 = env_lib.observe(env, mx, state, need_image=False)
     state1, _, _ = env_lib.make_rollout(env, ctrl, 15, record=False)(mx, state, carry, key)
     obs1 = env_lib.observe(env, mx, state1, need_image=False)

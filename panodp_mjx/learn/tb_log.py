@@ -19,7 +19,7 @@ import weakref
 import jax
 import numpy as np
 
-from panodp_mjx import dynamics, env as env_lib, panorama, train_worlds, training
+from panodp_mjx import env as env_lib, panorama, train_worlds, training
 from panodp_mjx.errors import ConfigError
 
 IMAGE_EVERY = 250
@@ -74,9 +74,8 @@ def _make_sampler(tr: training.Trainer):
         tw = train_worlds.sample_train_worlds(k_world, template.info, 1, tc.scene, tc.dyn.max_speed_mps)
         tw = jax.tree_util.tree_map(lambda x: x[0], tw)
         mx = train_worlds.apply_train_world(base_mx, template.info, tw)
-        params = dynamics.sample_params(k_par, tc.dyn, env.n, v_max=tw.max_speed)
-        mx = dynamics.apply_params(mx, env.info, params)
-        state = env_lib.reset(env, mx, k_reset, params, goal_w=tw.goal_w, active=tw.active)
+        mx, state = env_lib.start_episode(env, mx, k_par, k_reset, v_max=tw.max_speed, goal_w=tw.goal_w,
+                                          active=tw.active)
         depth, image = env_lib.sense(env, mx, state)
         pano = panorama.stitch(env.stitcher, depth) if env.stitcher is not None else depth[:, 0]
         return pano, image, tw.active

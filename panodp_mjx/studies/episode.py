@@ -15,7 +15,7 @@ import numpy as np
 from mujoco import mjx
 from tqdm.auto import tqdm
 
-from panodp_mjx import dynamics, env as env_lib, jsonio, metrics
+from panodp_mjx import env as env_lib, jsonio, metrics
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.controllers import Controller, make
 from panodp_mjx.metrics import METRIC_KEYS
@@ -121,13 +121,10 @@ def _make_env(world, controller, dyn, ev, pano, failed_cams, gust) -> env_lib.En
                               failed_cams=tuple(failed_cams), gust=gust, views=controller_views(controller))
 
 
-def _episode_start(env, world, controller, seed, dyn, ev):
-    """(episode model, initial state, controller carry, rollout key) of episode `seed`."""
-    k_par, k_reset, k_ctrl, k_run = jax.random.split(jax.random.PRNGKey(seed), 4)
-    params = dynamics.sample_params(k_par, dyn, env.n, v_max=ev.speed_mps)
-    mx = env_lib.episode_model(env, env_lib.shareable_model(mjx.put_model(world.model)), params)
-    state = env_lib.reset(env, mx, k_reset, params)
-    return mx, state, controller.init(env.n, k_ctrl), k_run
+def _episode_start(env, world, controller, seed, ev):
+    """(episode model, initial state, controller carry, rollout key) of episode `seed` (env.start_rollout)."""
+    mx = env_lib.shareable_model(mjx.put_model(world.model))
+    return env_lib.start_rollout(env, mx, controller, jax.random.PRNGKey(seed), v_max=ev.speed_mps)
 
 
 def _show_progress(bar, state) -> None:
@@ -181,7 +178,7 @@ def run_episode(
       env: the Env of (world, controller, dyn, ev, pano, failed_cams, gust) if the caller already built it.
     """
     env = env or _make_env(world, controller, dyn, ev, pano, failed_cams, gust)
-    mx, state, carry, k_run = _episode_start(env, world, controller, seed, dyn, ev)
+    mx, state, carry, k_run = _episode_start(env, world, controller, seed, ev)
     total = episode_steps(world, dyn, ev)
     run = (cache.rollout(env, controller, chunk, record) if cache is not None
            else env_lib.make_rollout(env, controller, chunk, record=record))
@@ -236,7 +233,7 @@ def run_episodes(
     if env is None:
         raise ValueError("run_episodes: the worlds differ in static content (drone count, obstacle count or types) "
                          "or have moving obstacles; run them with run_episode")
-    starts = [_episode_start(env, w, controller, s, dyn, ev) for w, s in zip(worlds, seeds)]
+    starts = [_episode_start(env, w, controller, s, ev) for w, s in zip(worlds, seeds)]
     stack = lambda *x: jnp.stack(x)
     mx, state, carry, k_run = (jax.tree_util.tree_map(stack, *part) for part in zip(*starts))
     totals = np.asarray([episode_steps(w, dyn, ev) for w in worlds], np.int32)
