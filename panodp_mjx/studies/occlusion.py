@@ -303,29 +303,21 @@ def single_drone_layouts(tw):
 def make_batch_runner(controller, template, cfg: OcclusionSize, failed_cams: tuple, record: bool):
     """A jitted f(base_mx, tws (B worlds), keys (B,)) -> per-world results (violated, arrived, active[, traj])."""
     import jax
-    from panodp_mjx import dynamics, env as env_lib, train_worlds
+    from panodp_mjx import env as env_lib, train_worlds
     from panodp_mjx.studies.episode import controller_sensor, controller_views
     pano = getattr(controller, "pano", None)
     kw = {"pano": pano} if pano is not None else {}
     env = env_lib.Env.create(template, dyn=cfg.dyn, sensor=controller_sensor(controller), eval_cfg=cfg.ev,
                              failed_cams=failed_cams, views=controller_views(controller), **kw)
-    info, n = template.info, template.info.n_drones
+    rollout = env_lib.make_rollout(env, controller, cfg.horizon, record=record)
 
     def one(mx, tw, key):
-        mx_w = train_worlds.apply_train_world(mx, info, tw)
-        k_par, k_reset, k_ctrl, k_roll = jax.random.split(key, 4)
-        params = dynamics.sample_params(k_par, cfg.dyn, n, v_max=tw.max_speed)
-        mx_e = env_lib.episode_model(env, mx_w, params)
-        state = env_lib.reset(env, mx_e, k_reset, params, goal_w=tw.goal_w, active=tw.active)
-        carry = controller.init(n, k_ctrl)
-
-        def body(c, k):
-            state, carry = c
-            state, carry, out = env_lib.step(env, mx_e, controller, state, carry, k)
-            rec = (out.pos_w, out.vel_w, state.active & ~out.frozen & ~out.arrived) if record else None
-            return (state, carry), rec
-
-        (state, _), traj = jax.lax.scan(body, (state, carry), jax.random.split(k_roll, cfg.horizon))
+        mx_w = train_worlds.apply_train_world(mx, template.info, tw)
+        mx_e, state, carry, k_roll = env_lib.start_rollout(env, mx_w, controller, key, v_max=tw.max_speed,
+                                                           goal_w=tw.goal_w, active=tw.active)
+        state, _, out = rollout(mx_e, state, carry, k_roll)
+        # flying = taking part (`active` never changes in an episode), not frozen, not arrived, after each step
+        traj = (out.pos_w, out.vel_w, state.active & ~out.frozen & ~out.arrived) if record else None
         return state.acc.ever_violated, state.arrived, tw.active, traj
 
     return jax.jit(jax.vmap(one, in_axes=(None, 0, 0)))
