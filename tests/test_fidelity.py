@@ -1,7 +1,6 @@
 """Fidelity to the paper (docs/TRAINING.md "Fidelity to the paper"): concat_mlp's per-camera input, the DPD-dagger layouts, the
-Table-I definitions and the 5 000-iteration configs of the five variants."""
+Table-I definitions and the 5 000-iteration configs of the five variants (the env's views input: test_env.py)."""
 
-import json
 import math
 import os
 
@@ -10,11 +9,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import yaml
-from mujoco import mjx
 
-from panodp_mjx import checkpoint, env as env_lib, inference, losses as L, panorama, policy as P
+from panodp_mjx import checkpoint, inference, losses as L, panorama, policy as P
 from panodp_mjx import policy_controller
-from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SensorConfig, to_dict
+from panodp_mjx.config import EvalConfig, PanoramaConfig, SensorConfig, to_dict
 from panodp_mjx.world import Obstacle, build_world
 from panodp_mjx.studies import episode
 from panodp_mjx.learn import summarize, trainer
@@ -63,26 +61,6 @@ def test_concat_mlp_encoder_size_matches_panodp():
 def _two_drone_world():
     return build_world(np.array([[0.0, 0.0, 2.0], [0.0, 6.0, 2.0]]), np.array([[10.0, 0.0, 2.0], [10.0, 6.0, 2.0]]),
                        [Obstacle("sphere", (3.0, 0.0, 2.0), (0.5,))], floor=True)
-
-
-def _observation(env, world, key=jax.random.PRNGKey(0)):
-    return env_lib.start_episode(env, mjx.put_model(world.model), key, key)
-
-
-def test_env_hands_concat_mlp_the_views_and_the_others_the_panorama():
-    world = _two_drone_world()
-    env_v = env_lib.Env.create(world, sensor=SMALL_SENSOR, pano=SMALL_PANO, views=True)
-    env_p = env_lib.Env.create(world, sensor=SMALL_SENSOR, pano=SMALL_PANO)
-    mx, state = _observation(env_v, world)
-    depth, img = env_lib.sense(env_v, mx, state)
-    _, pano_img = env_lib.sense(env_p, mx, state)
-    assert img.shape == (2, 32, 8) and pano_img.shape == (2, 12, 32)
-    np.testing.assert_array_equal(img, panorama.views_input(depth, SMALL_PANO))
-    assert not env_lib.Env.create(world, sensor=_forward_sensor(), pano=SMALL_PANO, views=True).views
-
-
-def _forward_sensor():
-    return SensorConfig(cam_yaws_deg=(0.0,), fov_deg=79.0, width=16, height=12, max_candidates=16)
 
 
 @pytest.fixture(scope="module")

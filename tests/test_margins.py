@@ -1,13 +1,13 @@
-"""Margin table (panodp_mjx/studies/margins.py) and the policies' margin input at evaluation (CPU, toy size)."""
+"""Margin table (panodp_mjx/studies/margins.py) and its margin-input option (CPU, toy size); the env feeding that input
+to the policies is tested in test_env.py."""
 
 from __future__ import annotations
 
 import os
 
-import numpy as np
 import pytest
 
-from panodp_mjx.config import ConfigError, DynamicsConfig, EvalConfig
+from panodp_mjx.config import ConfigError, EvalConfig
 from panodp_mjx import cli
 from panodp_mjx.studies import margins, stress
 from panodp_mjx.studies.protocol import get_protocol
@@ -53,23 +53,6 @@ def test_margins_option_and_input_clip(capsys):
     assert margins.margin_eval_config("panodp", 0.2, paper)[1].input_margin_m is None
     with pytest.raises(ConfigError, match="input_margin_m"):
         EvalConfig(input_margin_m=-1.0)
-
-
-def test_env_feeds_the_input_margin_not_the_violation_margin():
-    from panodp_mjx import env as env_lib, layouts
-    from panodp_mjx.config import SceneConfig
-    from panodp_mjx.controllers import make
-    from panodp_mjx.studies import episode
-    dyn = DynamicsConfig()
-    world = layouts.make_scene(SceneConfig(n_agents=4, density=0.0, seed=0), dyn)
-    ctrl = make("goal")
-    for ev, want in ((EvalConfig(margin_m=0.0), 0.0), (EvalConfig(margin_m=0.0, input_margin_m=0.1), 0.1),
-                     (EvalConfig(margin_m=0.2), 0.2)):
-        env = episode._make_env(world, ctrl, dyn, ev, None, (), None)
-        mx, state, _, _ = episode._episode_start(env, world, ctrl, 0, ev)
-        obs = env_lib.observe(env, mx, state, need_image=False)
-        np.testing.assert_allclose(np.asarray(obs.state_vec[:, -1]), want)  # the policy's margin input
-        np.testing.assert_allclose(np.asarray(state.margin), ev.margin_m)  # violations use the margin itself
 
 
 def test_toy_margin_table(tmp_path):

@@ -513,31 +513,9 @@ def test_dynamic_panel_is_extra_and_selectable():
     assert stress._signature(moving, 1, 0, ev, dyn)["dynamic_fraction"] == 0.25
 
 
-def test_dynamic_obstacle_cell_runs_and_its_obstacles_move(tmp_path):
-    import jax.numpy as jnp
-    from panodp_mjx import env as env_lib, layouts
-    from panodp_mjx.config import DynamicsConfig
-    from panodp_mjx.controllers import make
-    from panodp_mjx.studies import episode
+def test_dynamic_obstacle_cell_runs_and_resumes(tmp_path):
+    """A cell with moving obstacles (its obstacles move in the env: test_env.py)."""
     cfg = stress.RunConfig(8, 1.0, None, 0.5)
     res, ran = stress.run_one("dcbf", cfg, str(tmp_path), maps=1, ev=EvalConfig(episode_s=1.0), log=lambda _: None)
     assert ran and res["signature"]["dynamic_fraction"] == 0.5 and res["config"]["key"].endswith("_dyn0.5")
     assert stress.run_one("dcbf", cfg, str(tmp_path), maps=1, ev=EvalConfig(episode_s=1.0))[1] is False
-    # the scene of that cell: half of the spheres are mocap bodies, and they move during the episode
-    dyn, ev = DynamicsConfig(), EvalConfig(episode_s=1.0)
-    world = layouts.make_scene(SceneConfig(n_agents=8, density=1.0, seed=0, dynamic_fraction=0.5), dyn)
-    static = layouts.make_scene(SceneConfig(n_agents=8, density=1.0, seed=0), dyn)
-    n_obs, n_moving = len(world.info.obstacle_geom), world.info.mocap_motion.shape[0]
-    assert n_obs == len(static.info.obstacle_geom) and n_moving == round(0.5 * n_obs) > 0  # same map, half moving
-    ctrl = make("goal")
-    env = episode._make_env(world, ctrl, dyn, ev, None, (), None)
-    mx, state, carry, key = episode._episode_start(env, world, ctrl, 0, ev)
-    obs0 = env_lib.observe(env, mx, state, need_image=False)
-    state1, _, _ = env_lib.make_rollout(env, ctrl, 15, record=False)(mx, state, carry, key)
-    obs1 = env_lib.observe(env, mx, state1, need_image=False)
-    moved = np.linalg.norm(np.asarray(obs1.obstacles.pos_w - obs0.obstacles.pos_w), axis=-1)
-    is_mocap = np.asarray(world.info.obstacle_mocap) >= 0
-    assert is_mocap.sum() == n_moving
-    assert np.all(moved[is_mocap] > 1e-3) and np.all(moved[~is_mocap] == 0.0)
-    assert np.all(np.linalg.norm(np.asarray(obs1.obstacles.vel_w)[is_mocap], axis=-1) > 0)
-    assert float(jnp.max(jnp.abs(state1.d.mocap_pos - state.d.mocap_pos))) > 1e-3
