@@ -1,5 +1,6 @@
 """Fidelity to the paper (docs/TRAINING.md "Fidelity to the paper"): concat_mlp's per-camera input, the DPD-dagger layouts, the
-Table-I definitions and the 5 000-iteration configs of the five variants (the env's views input: test_env.py)."""
+Table-I columns and the 5 000-iteration configs of the five variants (the env's views input: test_env.py; the Table-I
+definitions: test_losses.py)."""
 
 import math
 import os
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from panodp_mjx import checkpoint, inference, losses as L, panorama, policy as P
+from panodp_mjx import checkpoint, inference, panorama, policy as P
 from panodp_mjx import policy_controller
 from panodp_mjx.config import EvalConfig, PanoramaConfig, SensorConfig, to_dict
 from panodp_mjx.world import Obstacle, build_world
@@ -141,42 +142,7 @@ def test_shipped_dpd_export_keeps_its_layout():
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Table-I definitions (hand-computed trajectories).
-
-
-def _inputs(accel, t, b=1):
-    z3, z = jnp.zeros((t, b, 3)), jnp.zeros((t, b))
-    return L.LossInputs(vel_w=z3, vel_des_w=z3, vel_yaw=z3, vel_est_yaw=z3, accel_w=accel, dist_drone=z + 5.0,
-                        v_app_drone=z, dist_obj=z + 5.0, v_app_obj=z, active=jnp.ones((b,), bool))
-
-
-def test_table_snap_is_the_second_difference_of_the_thrust_axis():
-    dt, g = 0.5, L.GRAVITY_MPS2
-    theta = np.array([0.0, 0.1, 0.3, 0.6])  # tilt of the thrust axis in the x-z plane
-    accel = jnp.asarray(np.stack([g * np.tan(theta), 0 * theta, 0 * theta], -1)[:, None], jnp.float32)
-    u = np.stack([np.sin(theta), np.zeros(4), np.cos(theta)], -1)
-    np.testing.assert_allclose(L.thrust_direction(accel)[:, 0], u, atol=1e-6)
-    d2 = u[2:] - 2 * u[1:-1] + u[:-2]
-    want = np.mean(np.sum((d2 / dt ** 2) ** 2, -1))
-    m = L.table_metrics(_inputs(accel, 4), jnp.full((4, 1), 2.0), L.LossConfig(), dt, altitude_ref=2.0)
-    assert float(m["snap_dir"]) == pytest.approx(want, rel=1e-4)
-    # a constant-direction thrust of changing magnitude has no snap (gravity-aligned commands)
-    vert = jnp.zeros((4, 1, 3)).at[:, 0, 2].set(jnp.array([0.0, 1.0, 3.0, 6.0]))
-    m = L.table_metrics(_inputs(vert, 4), jnp.full((4, 1), 2.0), L.LossConfig(), dt)
-    assert float(m["snap_dir"]) == pytest.approx(0.0, abs=1e-6)
-
-
-def test_table_jerk_acc_are_the_loss_terms_and_g_aff_is_relative_to_the_reference():
-    dt = 0.5
-    acc = jnp.zeros((4, 2, 3)).at[:, :, 0].set(jnp.array([0.0, 1.0, 3.0, 6.0])[:, None])
-    inp = _inputs(acc, 4, 2)
-    terms = L.loss_terms(inp, L.LossConfig(), dt)
-    assert float(terms["jrk"]) == pytest.approx(np.mean(np.square([1, 2, 3])) / dt ** 2)  # Table-I Jerk
-    assert float(terms["acc"]) == pytest.approx(np.mean(np.square([0, 1, 3, 6])))  # Table-I Acc.
-    alt = jnp.array([[2.0, 1.0], [2.5, 1.5], [3.0, 2.0], [1.0, 2.4]])
-    m = L.table_metrics(inp, alt, L.LossConfig(), dt, altitude_ref=2.0)
-    assert float(m["g_aff_ref"]) == pytest.approx((0.25 + 1.0 + 0.16) / 8)  # relu(z - 2)^2 over 8 steps
-    assert float(m["g_aff"]) == pytest.approx(float(jnp.mean(alt ** 2)))  # the old height-above-floor value
+# Table-I columns (the definitions themselves: test_losses.py).
 
 
 def test_table_columns_use_the_paper_definitions():

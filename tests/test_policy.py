@@ -1,4 +1,5 @@
-"""Policy network variants (shapes, parameter counts, circular equivariance, memory) and the loss terms."""
+"""Policy network variants (shapes, parameter counts, circular equivariance, memory); the loss terms are in
+test_losses.py."""
 
 import json
 
@@ -7,7 +8,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from panodp_mjx import losses as L
 from panodp_mjx import policy as P
 from panodp_mjx.config import PanoramaConfig, from_dict, to_dict
 from panodp_mjx.errors import ConfigError
@@ -160,90 +160,3 @@ def test_reset_carry():
     h = jnp.ones((4, 5))
     out = P.reset_carry(h, jnp.array([True, False, True, False]))
     np.testing.assert_array_equal(out, np.array([[0.0] * 5, [1.0] * 5, [0.0] * 5, [1.0] * 5]))
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# Losses.
-
-
-def _loss_inputs(t=6, b=2, **kw):
-    z3, z = jnp.zeros((t, b, 3)), jnp.zeros((t, b))
-    base = dict(vel_w=z3, vel_des_w=z3, vel_yaw=z3, vel_est_yaw=z3, accel_w=z3, dist_drone=z + 5.0,
-                v_app_drone=z, dist_obj=z + 5.0, v_app_obj=z, active=jnp.ones((b,), bool))
-    base.update(kw)
-    return L.LossInputs(**base)
-
-
-def test_smooth_l1_and_running_average():
-    np.testing.assert_allclose(L.smooth_l1(jnp.array([0.0, 0.5, 2.0, -3.0])), [0.0, 0.125, 1.5, 2.5])
-    np.testing.assert_allclose(L.smooth_l1(jnp.array(0.5), beta=2.0), 0.0625)
-    x = jax.random.normal(jax.random.PRNGKey(0), (40, 2, 3))
-    ref = np.stack([np.asarray(x)[max(0, k - 29):k + 1].mean(0) for k in range(40)])
-    np.testing.assert_allclose(L.running_average(x, 30), ref, rtol=1e-5, atol=1e-5)
-
-
-def test_velocity_term():
-    cfg = L.LossConfig()
-    v = jax.random.normal(jax.random.PRNGKey(1), (35, 2, 3))
-    inp = _loss_inputs(t=35, vel_w=v, vel_des_w=L.running_average(v, 30))
-    assert float(L.term_v(inp, cfg)) == pytest.approx(0.0, abs=1e-6)
-    g = jax.grad(lambda vv: L.term_v(inp.replace(vel_w=vv), cfg))(jnp.zeros_like(v))
-    assert bool(jnp.all(jnp.isfinite(g)))
-    # constant velocity error (3, 4, 0) -> |err| = 5 -> smooth-L1 = 4.5; error 0.6 along x -> 0.18
-    const = jnp.broadcast_to(jnp.array([3.0, 4.0, 0.0]), (35, 2, 3))
-    assert float(L.term_v(_loss_inputs(t=35, vel_w=const), cfg)) == pytest.approx(4.5)
-    small = jnp.broadcast_to(jnp.array([0.6, 0.0, 0.0]), (35, 2, 3))
-    assert float(L.term_v(_loss_inputs(t=35, vel_w=small), cfg)) == pytest.approx(0.18)
-
-
-def test_other_terms_and_total():
-    cfg, dt = L.LossConfig(), 1.0 / 15.0
-    t, b = 5, 2
-    acc = jnp.broadcast_to(jnp.array([1.0, 2.0, 2.0]), (t, b, 3))
-    inp = _loss_inputs(t=t, b=b, accel_w=acc, vel_yaw=jnp.ones((t, b, 3)),
-                       dist_drone=jnp.zeros((t, b)), v_app_drone=jnp.full((t, b), 2.0),
-                       dist_obj=jnp.full((t, b), 0.5), v_app_obj=jnp.full((t, b), 4.0))
-    total, terms = L.total_loss(inp, cfg, dt)
-    assert set(terms) == set(L.TERMS)
-    assert float(terms["jrk"]) == 0.0  # constant acceleration
-    assert float(terms["acc"]) == pytest.approx(9.0)
-    assert float(terms["v_hat"]) == pytest.approx(1.0)
-    assert float(terms["col"]) == pytest.approx(2.0 * np.log(2.0), rel=1e-6)
-    assert float(terms["obj"]) == pytest.approx(4.0 * 0.25)
-    expect = sum(cfg.weights()[k] * float(terms[k]) for k in L.TERMS)
-    assert float(total) == pytest.approx(expect, rel=1e-6)
-    # jerk of a ramp: (a_t - a_{t-1}) / dt = 1.5 along x -> |.|^2 = 2.25, also with a previous command
-    ramp = jnp.arange(t, dtype=jnp.float32)[:, None, None] * jnp.array([0.1, 0.0, 0.0]) + jnp.zeros((t, b, 3))
-    assert float(L.term_jrk(inp.replace(accel_w=ramp), 1 / 15.0)) == pytest.approx(2.25, rel=1e-5)
-    prev = jnp.array([[-0.1, 0.0, 0.0]] * b)
-    assert float(L.term_jrk(inp.replace(accel_w=ramp, accel_prev_w=prev), 1 / 15.0)) == pytest.approx(2.25, rel=1e-5)
-    # masking: an inactive drone with a huge value does not count
-    big = acc.at[:, 1].set(100.0)
-    masked = inp.replace(accel_w=big, active=jnp.array([True, False]))
-    assert float(L.term_acc(masked)) == pytest.approx(9.0)
-
-
-def test_table_metrics():
-    cfg, dt = L.LossConfig(), 0.5
-    t, b = 4, 2
-    vel = jnp.broadcast_to(jnp.array([3.0, 4.0, 0.0]), (t, b, 3))
-    acc = jnp.zeros((t, b, 3)).at[:, :, 0].set(jnp.array([0.0, 1.0, 3.0, 6.0])[:, None])
-    dist = jnp.ones((t, b)).at[2, 1].set(-0.1)  # drone 1 violates once
-    inp = _loss_inputs(t=t, b=b, vel_w=vel, accel_w=acc, dist_drone=dist)
-    m = L.table_metrics(inp, altitude=jnp.full((t, b), -1.0).at[:, 0].set(2.0), cfg=cfg, dt=dt)
-    assert float(m["succ"]) == pytest.approx(0.5)
-    assert float(m["speed"]) == pytest.approx(5.0)
-    assert float(m["ar"]) == pytest.approx(2.5)
-    assert float(m["jerk"]) == pytest.approx(np.mean([1, 2, 3]) / dt)
-    assert float(m["snap"]) == pytest.approx(1.0 / dt ** 2)
-    assert float(m["acc"]) == pytest.approx(2.5)
-    assert float(m["g_aff"]) == pytest.approx(2.0)
-    assert set(m) == {"succ", "ar", "col", "l_v", "l_obj", "jerk", "snap", "acc", "g_aff", "speed", "snap_dir",
-                      "g_aff_ref"}
-
-
-def test_loss_config_errors():
-    with pytest.raises(ConfigError, match="LossConfig.avg_window"):
-        L.LossConfig(avg_window=0)
-    with pytest.raises(ConfigError, match="LossConfig.w_col"):
-        L.LossConfig(w_col=-1.0)
