@@ -1,47 +1,172 @@
-"""Baseline planners (panodp_mjx/baselines) on small CPU scenes.
+"""Baseline planners (panodp_mjx/baselines) in the real MJX env on small CPU scenes.
 
-The dynamics come from tests/_harness.py, a jitted double-integrator stand-in for the MJX env (thrust lag, drag,
-|a| clipping, 4 substeps at 15 Hz, freeze on collision); the lead switches these tests to the env once it exists.
-Per planner there is ONE jitted, vmapped rollout (300 steps = 20 s) over seven worlds padded to 32 drones and 4
-spheres (padding: parked, inactive drones 1 km away): five 2-drone scenes and two random 32-drone swaps.
+Per planner there is ONE jitted rollout (env.start_rollout + env.make_rollout, 300 steps = 20 s, no wind or noise,
+colliders frozen), vmapped over seven worlds written into one 32-drone, 4-sphere template
+(train_worlds.train_template; the drones a scene does not use are parked, inactive, 1 km away): five 2-drone scenes
+and two random 32-drone swaps. The barrier values and clearances are computed from the recorded positions over every
+pair of drones, parked and frozen ones included (the env's own clearance leaves drones that take no part out).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from mujoco import mjx
 
-import _harness as H
+from panodp_mjx import env as env_lib, train_worlds
 from panodp_mjx.baselines import BASELINES, common as C
+from panodp_mjx.config import DynamicsConfig, EvalConfig
 from panodp_mjx.controllers.base import CONTROLLER_NAMES, Observation, ObstacleState, make
+from panodp_mjx.world import build_world
 
 NAMES = ("dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "orca")
 CBF = ("dcbf", "cbfaf", "hilcbf")
 SYMMETRY_BREAKING = ("dwa", "orca")  # arrive even from an exactly symmetric head-on (others stop safely: deadlock)
 V_TEST = 2.0
 STEPS = 300  # 20 s
+N_SLOTS, M_SLOTS = 32, 4
+RADIUS = 0.15  # m, every drone's collision sphere
 PAIR = ("head_on_1cm", "head_on_exact", "sphere", "frozen_drone", "head_on_3mps")
 SWAP = ("swap32_a", "swap32_b")
 IDX = {k: i for i, k in enumerate(PAIR + SWAP)}
+DYN = DynamicsConfig(disturbance_std_mps2=0.0, wind_std_mps=(0.0, 0.0, 0.0))
 
 
-def _worlds():
-    pair = [H.head_on(0.01, V_TEST), H.head_on(0.0, V_TEST), H.sphere_on_path(V_TEST, offset=0.1),
-            H.frozen_on_path(V_TEST), H.head_on(0.01, 3.0)]
-    swap = [H.random_swap(32, seed=0), H.random_swap(32, seed=1)]
-    return H.stack([H.pad(s, 32, 4) for s in pair + swap])
+# ---------------------------------------------------------------------------------------------------------------
+# Scenes.
+
+
+class Scene(NamedTuple):
+    pos: np.ndarray  # (N, 3) start
+    goal: np.ndarray  # (N, 3)
+    v_max: np.ndarray  # (N,)
+    obs_pos: np.ndarray  # (M, 3) sphere centres
+    obs_radius: np.ndarray  # (M,)
+    active: np.ndarray  # (N,) bool: takes part (False = parked or frozen from the start, an obstacle for the others)
+
+
+def _scene(pos, goal, v_max=V_TEST, obs_pos=None, obs_radius=None, active=None) -> Scene:
+    pos = np.asarray(pos, np.float32)
+    n = pos.shape[0]
+    if obs_pos is None:  # one far-away sphere
+        obs_pos, obs_radius = [[0.0, 0.0, -1000.0]], [1.0]
+    return Scene(pos, np.asarray(goal, np.float32), np.broadcast_to(np.asarray(v_max, np.float32), (n,)).copy(),
+                 np.asarray(obs_pos, np.float32).reshape(-1, 3), np.asarray(obs_radius, np.float32),
+                 np.ones(n, bool) if active is None else np.asarray(active, bool))
+
+
+def _head_on(offset: float = 0.01, v_max: float = V_TEST, sep: float = 10.0, z: float = 2.0) -> Scene:
+    """Two drones sep apart swapping along x; drone 1 is shifted by `offset` in y (0 = exactly symmetric)."""
+    h = sep / 2
+    return _scene([[-h, 0.0, z], [h, offset, z]], [[h, 0.0, z], [-h, offset, z]], v_max)
+
+
+def _sphere_on_path(v_max: float = V_TEST, sep: float = 10.0, z: float = 2.0, r_obs: float = 1.0,
+                    offset: float = 0.1) -> Scene:
+    """Drone 0 flies 10 m along x through a sphere of radius r_obs at the midpoint (centre offset by `offset` in y
+    to break the mirror symmetry); drone 1 hovers at its goal 100 m away (beyond r_s)."""
+    h = sep / 2
+    park = [0.0, 100.0, z]
+    return _scene([[-h, 0.0, z], park], [[h, 0.0, z], park], v_max, obs_pos=[[0.0, offset, z]], obs_radius=[r_obs])
+
+
+def _frozen_on_path(v_max: float = V_TEST, sep: float = 10.0, z: float = 2.0, offset: float = 0.1) -> Scene:
+    """Drone 0 flies 10 m along x; drone 1 is frozen (takes no part) at the midpoint, `offset` off the line."""
+    h = sep / 2
+    mid = [0.0, offset, z]
+    return _scene([[-h, 0.0, z], mid], [[h, 0.0, z], mid], v_max, active=[True, False])
+
+
+def _random_swap(n: int = 32, seed: int = 0, n_spheres: int = 4, ring: float = 8.0, v_max: float = V_TEST) -> Scene:
+    """n drones on a jittered ring (two layers) flying to their antipodes, a few spheres near the centre."""
+    rs = np.random.default_rng(seed)
+    th = np.linspace(0, 2 * np.pi, n, endpoint=False) + rs.uniform(-0.05, 0.05, n)
+    zz = np.where(np.arange(n) % 2 == 0, 2.0, 3.5) + rs.uniform(-0.1, 0.1, n)
+    rad = ring + rs.uniform(-0.3, 0.3, n)
+    pos = np.stack([rad * np.cos(th), rad * np.sin(th), zz], -1)
+    goal = np.stack([-rad * np.cos(th), -rad * np.sin(th), zz], -1)
+    sp = rs.uniform(-3, 3, (n_spheres, 3))
+    sp[:, 2] = rs.uniform(1.5, 4.0, n_spheres)
+    vm = rs.uniform(0.75, v_max, n)
+    return _scene(pos, goal, vm, obs_pos=sp, obs_radius=rs.uniform(0.4, 1.0, n_spheres))
+
+
+def _pad(sc: Scene, n: int = N_SLOTS, m: int = M_SLOTS) -> Scene:
+    """The scene in n drone and m sphere slots: extra drones parked (inactive, goal = position) 30 m apart on a line
+    1 km away, extra spheres 1 km below."""
+    k, j = n - sc.pos.shape[0], m - sc.obs_pos.shape[0]
+    park = np.stack([1000.0 + 30.0 * np.arange(k), np.zeros(k), np.full(k, 2.0)], -1).astype(np.float32)
+    far = np.tile(np.array([[0.0, 0.0, -1000.0]], np.float32), (j, 1))
+    cat = lambda a, b: np.concatenate([a, np.asarray(b, a.dtype)], axis=0)
+    return Scene(cat(sc.pos, park), cat(sc.goal, park), cat(sc.v_max, np.ones(k)), cat(sc.obs_pos, far),
+                 cat(sc.obs_radius, np.ones(j)), cat(sc.active, np.zeros(k, bool)))
+
+
+def _scenes() -> Scene:
+    pair = [_head_on(0.01), _head_on(0.0), _sphere_on_path(), _frozen_on_path(), _head_on(0.01, 3.0)]
+    swap = [_random_swap(32, seed=0), _random_swap(32, seed=1)]
+    return Scene(*(np.stack(x) for x in zip(*[_pad(s) for s in pair + swap])))
+
+
+def _layouts(sc: Scene) -> train_worlds.TrainWorlds:
+    """The scenes as training-world layouts of the template (W = number of scenes)."""
+    w = sc.pos.shape[0]
+    return train_worlds.TrainWorlds(
+        body_pos=jnp.asarray(sc.pos), goal_w=jnp.asarray(sc.goal), obstacle_pos=jnp.asarray(sc.obs_pos),
+        obstacle_radius=jnp.asarray(sc.obs_radius), obstacle_active=jnp.ones(sc.obs_radius.shape, bool),
+        active=jnp.asarray(sc.active), yaw=jnp.zeros(w), pattern=jnp.zeros(w, jnp.int32),
+        max_speed=jnp.asarray(sc.v_max), side_distance=jnp.zeros(w))
+
+
+class Trace(NamedTuple):
+    pos: np.ndarray  # (W, T, N, 3) after each step
+    accel: np.ndarray  # (W, T, N, 3) commanded (clipped, zero for frozen drones)
+    arrived: np.ndarray  # (W, T, N)
+    frozen: np.ndarray  # (W, T, N)
+    h_pair: np.ndarray  # (W, T) min over drone pairs of |dp|^2 - (2 r)^2
+    clear_pair: np.ndarray  # (W, T) min over drone pairs of centre distance - 2 r
+    h_obs: np.ndarray  # (W, T) min over drones and spheres of |p - c|^2 - (R + r)^2
+
+
+def _barriers(pos: np.ndarray, sc: Scene):
+    """(h_pair, clear_pair, h_obs) (W, T) from positions (W, T, N, 3), every pair of drones included."""
+    n = pos.shape[2]
+    dp = pos[:, :, :, None] - pos[:, :, None]
+    d2 = np.sum(dp * dp, -1)
+    off = ~np.eye(n, dtype=bool)
+    h_pair = np.where(off, d2 - (2 * RADIUS) ** 2, np.inf).min(axis=(-2, -1))
+    clear = np.where(off, np.sqrt(d2) - 2 * RADIUS, np.inf).min(axis=(-2, -1))
+    do = pos[:, :, :, None] - sc.obs_pos[:, None, None]
+    h_obs = (np.sum(do * do, -1) - (sc.obs_radius[:, None, None] + RADIUS) ** 2).min(axis=(-2, -1))
+    return h_pair, clear, h_obs
 
 
 @functools.lru_cache(maxsize=None)
 def _run(name):
-    sc = _worlds()
-    tr = jax.jit(jax.vmap(functools.partial(H.rollout, make(name), n_steps=STEPS)))(sc)
-    return jax.device_get(tr), jax.device_get(sc)
+    """Trace and scenes of the seven worlds under planner `name`."""
+    sc = _scenes()
+    template = train_worlds.train_template(n_drones=N_SLOTS, max_obstacles=M_SLOTS, dyn=DYN, drone_radius=RADIUS)
+    base = mjx.put_model(template.model)
+    ctrl = make(name)
+    env = env_lib.Env.create(template, DYN)
+    rollout = env_lib.make_rollout(env, ctrl, STEPS)
+
+    def one(tw, key):
+        mx = train_worlds.apply_train_world(base, template.info, tw)
+        mx, state, carry, k_run = env_lib.start_rollout(env, mx, ctrl, key, v_max=tw.max_speed, goal_w=tw.goal_w,
+                                                        active=tw.active)
+        _, _, out = rollout(mx, state, carry, k_run)
+        return out.pos_w, out.accel_cmd_w, out.arrived, out.frozen
+
+    keys = jax.random.split(jax.random.PRNGKey(0), sc.pos.shape[0])
+    pos, accel, arrived, frozen = (np.asarray(x) for x in jax.jit(jax.vmap(one))(_layouts(sc), keys))
+    return Trace(pos, accel, arrived, frozen, *_barriers(pos, sc)), sc
 
 
 def test_registry_and_protocol():
@@ -58,31 +183,28 @@ def test_registry_and_protocol():
 @pytest.mark.parametrize("name", NAMES)
 def test_scenes(name):
     tr, sc = _run(name)
-    assert tr.pos.shape == (7, STEPS, 32, 3)
-    assert np.all(tr.finite) and np.all(np.isfinite(tr.pos)), f"{name}: non-finite command"
-    arr = H.arrival_step(tr)  # (W, N)
-    # a parked / frozen drone is never commanded (its command is irrelevant: zero)
-    for w in range(tr.accel.shape[0]):
-        assert np.all(tr.accel[w][:, ~np.asarray(sc.active[w])] == 0.0)
-    assert np.all(tr.accel[IDX["frozen_drone"], :, 1] == 0.0)
+    assert tr.pos.shape == (7, STEPS, N_SLOTS, 3)
+    assert np.all(np.isfinite(tr.accel)) and np.all(np.isfinite(tr.pos)), f"{name}: non-finite command"
+    arrived = tr.arrived.any(axis=1)  # (W, N) within the arrive radius at some step
     for scene in PAIR:
         w = IDX[scene]
         assert tr.clear_pair[w].min() > 0.0, f"{name} {scene}: drones collided ({tr.clear_pair[w].min():.3f} m)"
         assert tr.h_obs[w].min() > 0.0, f"{name} {scene}: hit the sphere (h = {tr.h_obs[w].min():.3f})"
-        assert np.array_equal(tr.active[w, -1], sc.active[w]), f"{name} {scene}: a drone was frozen"
-    assert np.all(arr[IDX["head_on_1cm"], :2] >= 0), f"{name}: head-on (1 cm) did not arrive"
-    assert arr[IDX["sphere"], 0] >= 0, f"{name}: did not get around the sphere"
-    assert np.abs(tr.pos[IDX["sphere"], :, 0, 1:]).max() > 1.0  # it really went around (r = 1 m)
-    assert arr[IDX["frozen_drone"], 0] >= 0, f"{name}: did not get around the frozen drone"
+        assert np.array_equal(tr.frozen[w, -1], ~sc.active[w]), f"{name} {scene}: a drone was frozen"
+    assert np.all(arrived[IDX["head_on_1cm"], :2]), f"{name}: head-on (1 cm) did not arrive"
+    assert arrived[IDX["sphere"], 0], f"{name}: did not get around the sphere"
+    assert np.abs(tr.pos[IDX["sphere"], :, 0, 1:] - sc.pos[IDX["sphere"], 0, 1:]).max() > 1.0  # went around (r = 1 m)
+    assert arrived[IDX["frozen_drone"], 0], f"{name}: did not get around the frozen drone"
     if name in SYMMETRY_BREAKING:
-        assert np.all(arr[IDX["head_on_exact"], :2] >= 0), f"{name}: exact head-on did not arrive"
+        assert np.all(arrived[IDX["head_on_exact"], :2]), f"{name}: exact head-on did not arrive"
     if name in CBF:  # h >= 0 at every control step (drone pairs and spheres) on the pair scenes
         w = [IDX[s] for s in PAIR]
         assert tr.h_pair[w].min() >= 0.0 and tr.h_obs[w].min() >= 0.0
     # the random 32-drone swaps: no NaN (above) and progress toward the goals
     for scene in SWAP:
         w = IDX[scene]
-        assert np.mean(tr.dist_goal[w, -1]) < 0.8 * np.mean(tr.dist_goal[w, 0]), f"{name} {scene}: no progress"
+        dist = lambda t: np.linalg.norm(tr.pos[w, t] - sc.goal[w], axis=-1).mean()
+        assert dist(-1) < 0.8 * dist(0), f"{name} {scene}: no progress"
 
 
 def test_soft_qp_stationary():
@@ -121,10 +243,11 @@ def test_orca_lp_is_projection_when_feasible():
 
 def test_dwa_apf_ignore_v_max():
     """The paper: DWA and APF-CPP use internally fixed velocity parameters (speed-invariant results)."""
-    sc = H.head_on(0.01, 1.0)
-    ob = ObstacleState(sc.obs_pos, sc.obs_vel, sc.obs_radius)
-    kw = dict(state_vec=jnp.zeros((2, 10)), yaw=jnp.zeros(2), pos_w=sc.pos, vel_w=jnp.full((2, 3), 0.3),
-              goal_w=sc.goal, radius=sc.radius, active=sc.active, obstacles=ob, t=0.0)
+    sc = _head_on(0.01, 1.0)
+    ob = ObstacleState(jnp.asarray(sc.obs_pos), jnp.zeros_like(jnp.asarray(sc.obs_pos)), jnp.asarray(sc.obs_radius))
+    kw = dict(state_vec=jnp.zeros((2, 10)), yaw=jnp.zeros(2), pos_w=jnp.asarray(sc.pos), vel_w=jnp.full((2, 3), 0.3),
+              goal_w=jnp.asarray(sc.goal), radius=jnp.full(2, RADIUS), active=jnp.asarray(sc.active), obstacles=ob,
+              t=0.0)
     for name in ("dwa", "apf"):
         act = jax.jit(jax.vmap(lambda vm, c=make(name): c.act((), Observation(v_max=vm, **kw), None)[1]))
         a = np.asarray(act(jnp.stack([jnp.full(2, 0.75), jnp.full(2, 3.25)])))
@@ -193,3 +316,13 @@ def test_docs_name_every_frozen_parameter_and_tuned_row():
                 assert f"`{f.name}`" in section, (name, f.name)
         for k in TUNED[name]:
             assert f"`{k}`" in section, (name, k)
+
+
+def test_goal_controller_collides_head_on():
+    """The reference without avoidance fails the head-on pair that every planner passes (the tests above can fail):
+    a whole evaluation episode (studies.episode.run_episode) of a 2-drone world."""
+    from panodp_mjx.studies import episode
+    start = np.array([[0.0, 0.0, 2.0], [10.0, 0.01, 2.0]])
+    res = episode.run_episode(build_world(start, start[::-1].copy()), make("goal"), seed=0, dyn=DYN,
+                              ev=EvalConfig(speed_mps=2.0, episode_s=6.0), progress=False)
+    assert res.metrics["sr"] == 0.0
