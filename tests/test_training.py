@@ -19,8 +19,14 @@ EVAL_KEYS = [jax.random.PRNGKey(100 + i) for i in range(4)]
 
 
 def _held_out_loss(tr, params):
-    """Mean loss on four fixed random batches of worlds (the training batches are fresh every iteration)."""
-    return float(np.mean([float(tr.loss(params, k)[0]) for k in EVAL_KEYS]))
+    """Mean loss on four fixed random batches of worlds (the training batches are fresh every iteration), read from
+    the compiled training step: its logged loss is the loss at the weights it is given, on the worlds its RNG draws."""
+    ts0 = tr.init_state().replace(params=params)
+    losses = []
+    for k in EVAL_KEYS:  # copies: the step donates its input
+        ts = jax.tree_util.tree_map(jax.numpy.array, ts0.replace(rng=k))
+        losses.append(float(tr.step(ts)[1]["loss"]))
+    return float(np.mean(losses))
 
 
 # A tiny run killed with SIGKILL at iteration KILL_AT (checkpoints every 10 iterations: the last one at 10). The
@@ -390,48 +396,51 @@ def test_sigkill_between_checkpoints_then_resume_loses_nothing(tiny_run, killed_
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
-def test_remat_modes_give_the_same_loss_and_gradient():
-    """remat only changes what the backward pass stores or recomputes: "step" and "policy" agree to float32."""
-    over = {"horizon": 3, "batch_drones": 8, "sensor": {"width": 16, "height": 16}}
-    k = jax.random.PRNGKey(3)
-    out = {}
-    for mode in training.REMAT_MODES:
-        tr = training.make_trainer(trainer.load_config("tiny", {**over, "remat": mode}))
-        params = tr.init_state().params
-        out[mode] = jax.jit(jax.value_and_grad(lambda p: tr.loss(p, k)[0]))(params)
-    (l0, g0), (l1, g1) = out["step"], out["policy"]
-    np.testing.assert_allclose(float(l0), float(l1), rtol=1e-6)
-    for a, b in zip(jax.tree_util.tree_leaves(g0), jax.tree_util.tree_leaves(g1)):
+def test_remat_modes_give_the_same_loss_and_gradient(tiny_run):
+    """remat only changes what the backward pass stores or recomputes: one training step of "policy" equals
+    tiny_run's "step" (the default) in loss, gradient norm and updated weights, to float32."""
+    tc, _, _, _, tr = tiny_run
+    assert tc.remat == "step"
+    tr_p = training.make_trainer(trainer.load_config("tiny", {"remat": "policy"}))
+    (s0, l0), (s1, l1) = tr.step(tr.init_state()), tr_p.step(tr_p.init_state())
+    np.testing.assert_allclose(float(l0["loss"]), float(l1["loss"]), rtol=1e-6)
+    assert float(l0["grad_norm"]) > 0
+    np.testing.assert_allclose(float(l0["grad_norm"]), float(l1["grad_norm"]), rtol=1e-4)
+    for a, b in zip(jax.tree_util.tree_leaves(s0.params), jax.tree_util.tree_leaves(s1.params)):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-6)
-    assert any(float(np.abs(np.asarray(a)).max()) > 0 for a in jax.tree_util.tree_leaves(g0))
     with pytest.raises(ConfigError, match=r"remat.*'everything'"):
         trainer.load_config("tiny", {"remat": "everything"})
 
 
 def test_continue_schedule_from_an_export(tiny_run, tmp_path):
     """--init POLICY --continue-schedule: iterations and learning rate go on from the policy's total; bad uses
-    are refused before any work."""
-    tc, run_dir, _, _, tr = tiny_run
-    tc40 = trainer.load_config("tiny", {"iters": 40})
-    tr40 = training.make_trainer(tc40)
-    out = str(tmp_path / "cont")
-    trainer.run(tc40, out, iters=32, progress=False, trainer=tr40, init_policy=os.path.join(run_dir, "policy"),
-                continue_schedule=True, tensorboard=False)
-    rows = trainer.read_log(out)
-    assert [r["iter"] for r in rows] == [31, 32]
-    ts = checkpoint.restore_train_state(checkpoint.list_checkpoints(out)[-1], tr40.init_state())
-    assert int(ts.step) == 32
+    are refused before any work. The tiny run's export, relabelled as 28 iterations, continues to 30 on tiny_run's
+    compiled trainer (same config, no second compile)."""
+    import shutil
     import optax
+    tc, run_dir, _, _, tr = tiny_run
+    src = str(tmp_path / "policy28")
+    shutil.copytree(os.path.join(run_dir, "policy"), src)
+    meta_file = os.path.join(src, checkpoint.META_FILE)
+    meta = json.load(open(meta_file))
+    meta["total_iterations"] = 28
+    json.dump(meta, open(meta_file, "w"))
+    out = str(tmp_path / "cont")
+    trainer.run(tc, out, progress=False, trainer=tr, init_policy=src, continue_schedule=True, tensorboard=False)
+    rows = trainer.read_log(out)
+    assert [r["iter"] for r in rows] == [29, 30]
+    ts = checkpoint.restore_train_state(checkpoint.list_checkpoints(out)[-1], tr.init_state())
+    assert int(ts.step) == 30
     kinds = (optax.ScaleByAdamState, optax.ScaleByScheduleState)
     counts = {type(s).__name__: int(s.count) for s in jax.tree_util.tree_leaves(
         ts.opt_state, is_leaf=lambda s: isinstance(s, kinds)) if isinstance(s, kinds)}
-    # Adam counted its own 2 updates; the schedule stands at iteration 32
-    assert counts == {"ScaleByAdamState": 2, "ScaleByScheduleState": 32}
-    _, meta = checkpoint.load_policy(os.path.join(out, "policy"), tr40.init_state().params)
-    assert meta["total_iterations"] == 32 and meta["continued_from_iteration"] == 30
+    # Adam counted its own 2 updates; the schedule stands at iteration 30
+    assert counts == {"ScaleByAdamState": 2, "ScaleByScheduleState": 30}
+    _, meta = checkpoint.load_policy(os.path.join(out, "policy"), tr.init_state().params)
+    assert meta["total_iterations"] == 30 and meta["continued_from_iteration"] == 28
     with pytest.raises(ConfigError, match="schedule length iters=30"):  # the policy is at the schedule's end
         trainer.run(tc, str(tmp_path / "end"), progress=False, trainer=tr, init_policy=os.path.join(run_dir, "policy"),
                     continue_schedule=True, tensorboard=False)
     with pytest.raises(ConfigError, match="goes with --init"):
-        trainer.run(tc40, str(tmp_path / "none"), progress=False, trainer=tr40, continue_schedule=True)
+        trainer.run(tc, str(tmp_path / "none"), progress=False, trainer=tr, continue_schedule=True)
     assert not os.path.exists(str(tmp_path / "end")) and not os.path.exists(str(tmp_path / "none"))
