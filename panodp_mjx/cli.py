@@ -8,11 +8,10 @@ import os
 import shutil
 import sys
 
-from panodp_mjx.config import MAX_AGENTS, MAX_DENSITY, SENSOR_BACKENDS, STITCH_MODES
+from panodp_mjx.config import MAX_AGENTS, MAX_DENSITY, MAX_MAPS, SENSOR_BACKENDS, STITCH_MODES
 from panodp_mjx.errors import PanoDPError
 
 MAX_SEED = 2**31 - 1
-MAX_MAPS = 1000
 MAX_EPISODE_S = 3600.0  # s
 MAX_IMAGE_PX = 8192
 MIN_FREE_BYTES = 2**20  # an output folder's disk must have this much free space before the work starts
@@ -166,7 +165,7 @@ def _mjcf_inputs(a) -> None:
     """Checks --obstacles / --scene up front (MJCF, paths inside their folder) and marks them if outside paths are
     allowed, so the library loaders accept them (mjcf_input)."""
     from panodp_mjx import mjcf_input
-    if a.cmd == "render":  # cmd_render checks the files of its config (flags, --set or --config)
+    if a.cmd in ("render", "eval"):  # cmd_render / cmd_eval check the files of their config (flags, --set, --config)
         return
     allowed = getattr(a, "allow_outside_includes", False)
     for attr, what in (("obstacles", "obstacle"), ("scene", "scene")):
@@ -180,7 +179,6 @@ VIDEO_EXTS = (".mp4", ".mov", ".mkv", ".webm", ".gif", ".png")
 OUTPUTS = {
     "scene": [("--out", "out", (".xml",))],
     "depth": [("--out", "out", (".npz",))],
-    "eval": [("--json", "json", (".json",))],
 }
 RENDER_OUTPUTS = [("--out", "out", VIDEO_EXTS), ("--save-trajectory", "save_trajectory", (".npz",))]
 
@@ -261,17 +259,6 @@ def cmd_depth(a) -> int:
     return 0
 
 
-def controller_kwargs(a) -> dict:
-    """`controllers.make` keyword arguments from the policy options of `eval` (_add_policy_args).
-
-    Raises:
-      ConfigError: an option given for a controller it does not apply to (naming the option and the controllers).
-    """
-    from panodp_mjx.controllers.base import POLICY_OPTIONS, policy_kwargs
-    return policy_kwargs(a.controller, {key: getattr(a, key, None) for key in POLICY_OPTIONS},
-                         name=lambda key: "--" + key.replace("_", "-"))
-
-
 def _add_protocol_arg(s, default=None) -> None:
     from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES
     s.add_argument("--protocol", default=default, choices=PROTOCOL_NAMES,
@@ -279,26 +266,14 @@ def _add_protocol_arg(s, default=None) -> None:
 
 
 def cmd_eval(a) -> int:
+    from panodp_mjx import mjcf_input
+    cfg = eval_config(a)
+    if cfg.json:
+        check_output("--json", cfg.json, (".json",))
+    if cfg.obstacles is not None:
+        mjcf_input.check_file(mjcf_input.allow_outside(cfg.obstacles, cfg.allow_outside_includes), "obstacle")
     from panodp_mjx.studies import episode
-    from panodp_mjx.studies.protocol import get_protocol
-    kwargs = controller_kwargs(a)
-    protocol = get_protocol(getattr(a, "protocol", None))
-    ev = protocol.eval_config(episode_s=a.episode_s)
-    result = episode.evaluate(a.controller, n_agents=a.agents, density=a.density, speed=a.speed, maps=a.maps,
-                              seed=a.seed, layout=a.layout, obstacles_xml=a.obstacles, controller_kwargs=kwargs,
-                              ev=ev, dynamic_fraction=a.dynamic, progress=not a.quiet,
-                              scene_overrides=protocol.scene_overrides() if a.layout == "circle-swap" else None)
-    result["protocol"] = protocol.as_dict()
-    result["config"]["protocol"] = protocol.name
-    print(f"protocol={protocol.name} controller={a.controller} layout={a.layout} N={a.agents} rho={a.density} "
-          f"speed={'U[0.75,3.25]' if a.speed is None else a.speed} maps={a.maps} seed={a.seed} "
-          f"device={result['config']['device']}")
-    print(episode.format_table(result))
-    if a.json:
-        os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
-        episode.write_json(result, a.json)
-        print(f"wrote {a.json}")
-    return 0
+    return episode.run(cfg)
 
 
 def cmd_train(a) -> int:
@@ -315,6 +290,9 @@ STUDY_FLAGS = ("quick", "out", "methods", "seed", "panodp_checkpoint", "dpd_chec
 STRESS_FLAGS = STUDY_FLAGS + ("maps", "episode_s", "shard", "configs", "protocol", "episode_progress", "panels",
                               "margins")
 OCCLUSION_FLAGS = STUDY_FLAGS + ("seeds", "drones", "horizon", "world_batch")
+EVAL_FLAGS = tuple((k, k) for k in (
+    "controller", "layout", "agents", "density", "seed", "dynamic", "obstacles", "allow_outside_includes", "speed",
+    "maps", "episode_s", "checkpoint", "camera_width", "backend", "stitch", "json", "quiet", "protocol"))
 RENDER_FLAGS = tuple((k, k) for k in (
     "layout", "agents", "density", "seed", "dynamic", "obstacles", "scene", "allow_outside_includes", "controller",
     "checkpoint", "camera_width", "backend", "stitch", "speed", "episode_s", "at", "out", "save_trajectory",
@@ -339,6 +317,12 @@ def occlusion_config(a):
     """The OcclusionConfig of a parsed `panodp bench occlusion`."""
     from panodp_mjx.studies.occlusion import OcclusionConfig
     return config_from_args(OcclusionConfig, a, _given(a, [(k, k) for k in OCCLUSION_FLAGS]))
+
+
+def eval_config(a):
+    """The EvalRun of a parsed `panodp eval`."""
+    from panodp_mjx.studies.episode import EvalRun
+    return config_from_args(EvalRun, a, _given(a, EVAL_FLAGS))
 
 
 def render_config(a):
@@ -419,17 +403,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--backend", choices=SENSOR_BACKENDS, default="auto", help=BACKEND_HELP)
     s.set_defaults(fn=cmd_depth)
 
-    s = sub.add_parser("eval", help="circle-swap evaluation of a controller")
-    s.add_argument("--controller", required=True, choices=list(CONTROLLER_NAMES))
-    _add_scene_args(s)
-    s.add_argument("--speed", type=_speed, default=None, help="drone speed m/s, or 'rand' = U[0.75, 3.25]")
-    s.add_argument("--maps", type=_positive_int("--maps", MAX_MAPS), default=3)
-    s.add_argument("--episode-s", type=_number("--episode-s", float, 0.0, MAX_EPISODE_S, lo_open=True), default=None,
-                   help="episode length (s); default 1.6 * 2R / v_min")
-    _add_policy_args(s)
-    s.add_argument("--json", default=None, help="write results JSON here")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
-    _add_protocol_arg(s)
+    s = sub.add_parser("eval", help="circle-swap evaluation of a controller (panodp_mjx/studies/episode.py, EvalRun)")
+    S = argparse.SUPPRESS
+    _add_config_args(s, "EvalRun", "--set agents=16 --set maps=1")
+    s.add_argument("--controller", default=S, choices=list(CONTROLLER_NAMES),
+                   help="controller to evaluate (required: here, or controller in --config / --set)")
+    _add_scene_args(s, suppress=True)
+    s.add_argument("--speed", type=_speed, default=S,
+                   help="drone speed m/s, or 'rand' = U[0.75, 3.25] per drone (default rand)")
+    s.add_argument("--maps", type=_positive_int("--maps", MAX_MAPS), default=S, help="number of maps (default 3)")
+    s.add_argument("--episode-s", type=_number("--episode-s", float, 0.0, MAX_EPISODE_S, lo_open=True), default=S,
+                   help="episode length (s); default: the protocol's, 1.6 * 2R / v_min for v1")
+    _add_policy_args(s, default=S)
+    s.add_argument("--json", default=S, help="write results JSON here")
+    s.add_argument("--quiet", action="store_true", default=S, help="no progress bar")
+    _add_protocol_arg(s, S)
     s.set_defaults(fn=cmd_eval)
 
     s = sub.add_parser("train", help="train a policy by back-propagation through MJX (or Brax PPO: --algo ppo)")

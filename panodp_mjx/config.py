@@ -21,6 +21,8 @@ MAX_AGENTS = 4096
 # Largest obstacle density rho_obs (spheres per density_area_m2): ~ a sphere per 2 m^2, far past where the
 # rejection sampler can still keep starts and goals clear.
 MAX_DENSITY = 10.0
+# Most maps one evaluation run may ask for (each map is a generated scene and an episode).
+MAX_MAPS = 1000
 
 
 def _check(cond: bool, cls: str, field: str, msg: str) -> None:

@@ -1,13 +1,23 @@
-"""The policy options shared by `panodp eval` and `panodp render` (cli.controller_kwargs)."""
+"""The `panodp` front door: `panodp eval` built from its EvalRun (flags, --config, --set), the policy options shared
+by `eval` and `render`, and `panodp train`'s options."""
+import json
+
 import pytest
+import yaml
 
 from panodp_mjx import cli
 from panodp_mjx.errors import PanoDPError
 
+CONFIG_CLASS = {"eval": "EvalRun", "render": "RenderConfig"}
+
+
+def _config(cmd, *argv):
+    args = cli.build_parser().parse_args([cmd, *argv])
+    return cli.render_config(args) if cmd == "render" else cli.eval_config(args)
+
 
 def _kwargs(cmd, *argv):
-    args = cli.build_parser().parse_args([cmd, *argv])
-    return cli.render_config(args).controller_kwargs() if cmd == "render" else cli.controller_kwargs(args)
+    return _config(cmd, *argv).controller_kwargs()
 
 
 @pytest.mark.parametrize("cmd", ["eval", "render"])
@@ -23,14 +33,96 @@ def test_policy_options_reach_the_controller(cmd):
     (["--controller", "dpd", "--stitch", "min"], "stitch", "applies to panodp, not 'dpd'"),
     (["--controller", "orca", "--camera-width", "32"], "camera_width", "applies to panodp, dpd, not 'orca'"),
     (["--controller", "goal", "--checkpoint", "x"], "checkpoint", "applies to panodp, dpd, not 'goal'"),
+    (["--controller", "goal", "--backend", "jax"], "backend", "applies to panodp, dpd, not 'goal'"),
 ])
 def test_policy_options_refused_for_other_controllers(cmd, argv, flag, message):
-    named = f"RenderConfig.{flag}:" if cmd == "render" else "--" + flag.replace("_", "-")
+    named = f"{CONFIG_CLASS[cmd]}.{flag}:"
     with pytest.raises(PanoDPError, match=f"{named} {message}"):
         _kwargs(cmd, *argv)
-    if cmd == "render":  # the same rule for the field set through --set
-        with pytest.raises(PanoDPError, match=f"{named} {message}"):
-            _kwargs(cmd, argv[0], argv[1], "--set", f"{flag}={argv[3]}")
+    with pytest.raises(PanoDPError, match=f"{named} {message}"):  # the same rule for the field set through --set
+        _kwargs(cmd, argv[0], argv[1], "--set", f"{flag}={argv[3]}")
+
+
+def test_eval_policy_option_for_a_non_learned_controller_is_a_one_line_error(monkeypatch, capsys):
+    from panodp_mjx.studies import episode
+    monkeypatch.setattr(episode, "run", lambda cfg: pytest.fail("the run started"))
+    assert cli.main(["eval", "--controller", "goal", "--stitch", "min", "--agents", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err == "panodp eval: error: EvalRun.stitch: applies to panodp, not 'goal'\n"
+    assert cli.main(["eval", "--set", "controller=dcbf", "--set", "camera_width=16"]) == 2
+    assert "EvalRun.camera_width: applies to panodp, dpd, not 'dcbf'" in capsys.readouterr().err
+
+
+# A toy `panodp eval` (4 drones, 1 map, 1 s episodes, the goal controller): the same run through flags and through
+# --config + --set. The scene has the structure of tests/test_episode_cache.py's (N = 4, rho_obs = 1), so the two
+# share one compile through the session's compilation cache.
+EVAL_VALUES = {"controller": "goal", "agents": 4, "density": 1.0, "speed": 1.5, "maps": 1, "episode_s": 1.0,
+               "seed": 2, "quiet": True}
+
+
+def _header_and_result(out: str, path) -> tuple[str, dict]:
+    result = json.loads(path.read_text())
+    for row in result["maps"]:
+        row.pop("wall_s")
+    return out.splitlines()[0], result
+
+
+def test_eval_through_config_and_set_equals_eval_through_flags(tmp_path, capsys):
+    flags = ["--controller", "goal", "--agents", "4", "--density", "1", "--speed", "1.5", "--maps", "1",
+             "--episode-s", "1", "--seed", "2", "--quiet"]
+    assert cli.main(["eval", *flags, "--json", str(tmp_path / "flags.json")]) == 0
+    by_flags = _header_and_result(capsys.readouterr().out, tmp_path / "flags.json")
+    path = tmp_path / "eval.yaml"
+    path.write_text(yaml.safe_dump({k: v for k, v in EVAL_VALUES.items() if k not in ("maps", "seed")}))
+    assert cli.main(["eval", "--config", str(path), "--set", "maps=1", "--set", "seed=2",
+                     "--set", f"json={tmp_path / 'config.json'}"]) == 0
+    by_config = _header_and_result(capsys.readouterr().out, tmp_path / "config.json")
+    assert by_config == by_flags
+    header, result = by_flags
+    assert header == ("protocol=v1 controller=goal layout=circle-swap N=4 rho=1.0 speed=1.5 maps=1 seed=2 "
+                      f"device={result['config']['device']}")
+    expected = {k: EVAL_VALUES[k] for k in ("controller", "agents", "density", "speed", "maps", "seed")}
+    assert {k: result["config"][k] for k in expected} == expected and result["config"]["protocol"] == "v1"
+    assert result["maps"][0]["episode_s"] == pytest.approx(1.0)
+
+
+def test_eval_config_defaults_and_flags_over_set_over_file(tmp_path):
+    from panodp_mjx.studies.episode import EvalRun
+    default = EvalRun(controller="goal")
+    assert _config("eval", "--controller", "goal") == default
+    assert (default.agents, default.maps, default.speed, default.episode_s) == (64, 3, None, None)
+    assert default.protocol == "v1" and not default.quiet and default.json is None
+    path = tmp_path / "eval.yaml"
+    path.write_text("controller: dpd\nmaps: 5\nspeed: 2\nprotocol: paper\n")
+    cfg = _config("eval", "--config", str(path), "--set", "maps=4", "--set", "agents=8", "--agents", "16",
+                  "--speed", "rand")
+    assert (cfg.controller, cfg.maps, cfg.agents, cfg.speed, cfg.protocol) == ("dpd", 4, 16, None, "paper")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--controller", "goal", "--set", "mapz=2"], r"EvalRun: unknown key(s) ['mapz']; allowed: ['agents'"),
+    (["--controller", "goal", "--set", "maps=0"], "EvalRun.maps: must be an integer in [1, 1000], got 0"),
+    (["--controller", "goal", "--set", "maps=two"], "EvalRun.maps: expected int, got 'two'"),
+    (["--controller", "goal", "--set", "speed=-1"], "EvalRun.speed: must be > 0 (m/s) or null, got -1.0"),
+    (["--controller", "goal", "--set", "layout=train"], "EvalRun.layout: 'train' is not one of 'circle-swap', "
+                                                        "'bamboo'"),
+    (["--controller", "goal", "--set", "protocol=v2"], "EvalRun.protocol: unknown protocol 'v2'; allowed: v1, paper"),
+    (["--set", "controller=bogus"], "EvalRun.controller: unknown controller 'bogus'; allowed: goal, panodp"),
+    (["--agents", "2"], "EvalRun.controller: is required (--controller NAME, or controller: NAME in --config / "
+                        "--set); allowed: goal, panodp"),
+    (["--controller", "goal", "--set", "json=OUT/r.txt"], "--json OUT/r.txt: the file name must end in .json"),
+    (["--controller", "goal", "--set", "obstacles=OUT/none.xml"], "OUT/none.xml: cannot read obstacle file"),
+    (["--config", "OUT/bad.yaml"], "OUT/bad.yaml: unknown key(s) ['agent']"),
+])
+def test_bad_eval_config_is_refused_by_name_before_any_work(tmp_path, monkeypatch, capsys, argv, message):
+    from panodp_mjx.studies import episode
+    monkeypatch.setattr(episode, "run", lambda cfg: pytest.fail("the run started"))
+    (tmp_path / "bad.yaml").write_text("controller: goal\nagent: 4\n")
+    argv = [x.replace("OUT", str(tmp_path)) for x in argv]
+    assert cli.main(["eval", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("panodp eval: error: ") and err.count("\n") == 1
+    assert message.replace("OUT", str(tmp_path)) in err
 
 
 def test_bad_stitch_mode_is_refused_by_the_parser(capsys):

@@ -130,7 +130,7 @@ def test_depth_export_backends_agree_and_cli_backend_option(tmp_path, monkeypatc
     assert cli.main(["depth", "--scene", scene_xml, "--out", str(tmp_path / "x.npz"), "--backend", "kernel"]) == 0
     assert seen["s"].backend == "kernel"
     args = cli.build_parser().parse_args(["eval", "--controller", "goal", "--backend", "kernel"])
-    with pytest.raises(PanoDPError, match="--backend applies to panodp, dpd"):
-        cli.controller_kwargs(args)
+    with pytest.raises(PanoDPError, match="EvalRun.backend: applies to panodp, dpd"):
+        cli.eval_config(args)
     args = cli.build_parser().parse_args(["eval", "--controller", "panodp", "--backend", "jax"])
-    assert cli.controller_kwargs(args) == {"backend": "jax"}
+    assert cli.eval_config(args).controller_kwargs() == {"backend": "jax"}

@@ -183,16 +183,13 @@ def test_exported_policy_round_trip(tiny_run):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
-def test_stitch_mode_override_of_an_exported_policy(tiny_run, capsys):
-    from panodp_mjx import cli
+def test_stitch_mode_override_of_an_exported_policy(tiny_run):
     from panodp_mjx.controllers import make
     policy_dir = os.path.join(tiny_run[1], "policy")
     base = make("panodp", checkpoint=policy_dir)
     ctrl = make("panodp", checkpoint=policy_dir, stitch="min")
     assert base.pano.stitch == "bilinear" and ctrl.pano.stitch == "min"
     assert ctrl.pano == base.pano.__class__(**{**base.pano.__dict__, "stitch": "min"}) and ctrl.sensor == base.sensor
-    assert cli.main(["eval", "--controller", "goal", "--stitch", "min", "--agents", "2"]) == 2
-    assert "--stitch applies to panodp, not 'goal'" in capsys.readouterr().err
 
 
 def test_warm_start_from_exported_policy(tiny_run, tmp_path):

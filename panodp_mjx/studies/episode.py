@@ -1,4 +1,4 @@
-"""Runs circle-swap (or any layout) evaluation episodes for one controller and reports the paper's metrics."""
+"""Evaluation episodes of one controller with the paper's metrics, and `panodp eval` (`EvalRun`, `run(cfg)`)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 import time
 from typing import Any, Callable, Sequence
 
@@ -15,12 +16,16 @@ import numpy as np
 from mujoco import mjx
 from tqdm.auto import tqdm
 
-from panodp_mjx import env as env_lib, jsonio, metrics
-from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
+from panodp_mjx import env as env_lib, jsonio, metrics, mjcf_input
+from panodp_mjx.config import (MAX_AGENTS, MAX_DENSITY, MAX_MAPS, SENSOR_BACKENDS, STITCH_MODES, DynamicsConfig,
+                               EvalConfig, PanoramaConfig, SceneConfig, SensorConfig, _check, _check_finite)
 from panodp_mjx.controllers import Controller, make
 from panodp_mjx.metrics import METRIC_KEYS
 from panodp_mjx.provenance import device_kind, today, versions
+from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES, get_protocol
 from panodp_mjx.world import World
+
+EVAL_LAYOUTS = ("circle-swap", "bamboo")  # the generated layouts `panodp eval` runs
 
 
 @dataclasses.dataclass(frozen=True)
@@ -345,6 +350,132 @@ def evaluate(
                        "speed": speed, "maps": maps, "seed": seed, "device": device_kind(),
                        "controller_options": dict(controller_kwargs or {}), "date": today(),
                        "versions": versions()}}
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalRun:
+    """Options of `panodp eval` (`--config FILE.yaml`, `--set key=value` and the flags of the same names).
+
+    One run of `evaluate` under a stress-test protocol; the episode parameters themselves (margin, episode rule)
+    come from the protocol's `EvalConfig`.
+
+    Attributes:
+      controller: controller name (required: no default); checkpoint, camera_width, backend, stitch: its policy
+        options (controllers.base.POLICY_OPTIONS: learned controllers only, stitch panodp only; null: the policy's).
+      layout, agents, density, seed, dynamic, obstacles: the generated scene of map 0 (SceneConfig layout,
+        n_agents, density, seed, dynamic_fraction; obstacles: an MJCF file whose obstacle geoms are merged into
+        every map); map m uses scene seed seed + m.
+      allow_outside_includes: let the obstacles file read include / file= paths outside its folder.
+      speed: drone speed, m/s (null: v ~ U(max_speed_mps) = U[0.75, 3.25] per drone).
+      maps: number of maps.
+      episode_s: episode length, s (null: the protocol's automatic length).
+      protocol: stress-test protocol (studies/protocol.py PROTOCOL_NAMES).
+      json: write the results JSON here (null: none).
+      quiet: no progress bar.
+    """
+
+    controller: str | None = None
+    layout: str = "circle-swap"
+    agents: int = 64
+    density: float = 1.0
+    seed: int = 0
+    dynamic: float = 0.0
+    obstacles: str | None = None
+    allow_outside_includes: bool = False
+    speed: float | None = None
+    maps: int = 3
+    episode_s: float | None = None
+    checkpoint: str | None = None
+    camera_width: int | None = None
+    backend: str | None = None
+    stitch: str | None = None
+    json: str | None = None
+    quiet: bool = False
+    protocol: str = DEFAULT_PROTOCOL
+
+    def __post_init__(self):
+        from panodp_mjx.controllers.base import CONTROLLER_NAMES
+        c = "EvalRun"
+        _check_finite(self, c)
+        _check(self.controller is not None, c, "controller",
+               f"is required (--controller NAME, or controller: NAME in --config / --set); allowed: "
+               f"{', '.join(CONTROLLER_NAMES)}")
+        _check(self.controller in CONTROLLER_NAMES, c, "controller",
+               f"unknown controller {self.controller!r}; allowed: {', '.join(CONTROLLER_NAMES)}")
+        _check(self.layout in EVAL_LAYOUTS, c, "layout",
+               f"{self.layout!r} is not one of {', '.join(map(repr, EVAL_LAYOUTS))}")
+        _check(_is_int(self.agents) and 1 <= self.agents <= MAX_AGENTS, c, "agents",
+               f"must be an integer in [1, {MAX_AGENTS}], got {self.agents!r}")
+        _check(0 <= self.density <= MAX_DENSITY, c, "density",
+               f"must lie in [0, {MAX_DENSITY:g}], got {self.density!r}")
+        _check(_is_int(self.seed) and self.seed >= 0, c, "seed", f"must be an integer >= 0, got {self.seed!r}")
+        _check(0 <= self.dynamic <= 1, c, "dynamic", f"must lie in [0, 1], got {self.dynamic!r}")
+        _check(self.speed is None or self.speed > 0, c, "speed", f"must be > 0 (m/s) or null, got {self.speed!r}")
+        _check(_is_int(self.maps) and 1 <= self.maps <= MAX_MAPS, c, "maps",
+               f"must be an integer in [1, {MAX_MAPS}], got {self.maps!r}")
+        _check(self.episode_s is None or self.episode_s > 0, c, "episode_s",
+               f"must be > 0 (s) or null, got {self.episode_s!r}")
+        _check(self.camera_width is None or (_is_int(self.camera_width) and self.camera_width >= 1), c,
+               "camera_width", f"must be an integer >= 1 or null, got {self.camera_width!r}")
+        _check(self.backend is None or self.backend in SENSOR_BACKENDS, c, "backend",
+               f"{self.backend!r} is not one of {', '.join(map(repr, SENSOR_BACKENDS))}")
+        _check(self.stitch is None or self.stitch in STITCH_MODES, c, "stitch",
+               f"{self.stitch!r} is not one of {', '.join(map(repr, STITCH_MODES))}")
+        self._policy_kwargs(name=lambda key: f"{c}.{key}:")
+        _check(self.protocol in PROTOCOL_NAMES, c, "protocol",
+               f"unknown protocol {self.protocol!r}; allowed: {', '.join(PROTOCOL_NAMES)}")
+        for name in ("obstacles", "json", "checkpoint"):
+            v = getattr(self, name)
+            _check(v is None or (isinstance(v, str) and v != ""), c, name, f"must be a path or null, got {v!r}")
+        for name in ("allow_outside_includes", "quiet"):
+            v = getattr(self, name)
+            _check(isinstance(v, bool), c, name, f"must be true or false, got {v!r}")
+
+    def _policy_kwargs(self, name: Callable[[str], str] = lambda key: key) -> dict:
+        from panodp_mjx.controllers.base import policy_kwargs
+        options = {"checkpoint": self.checkpoint, "camera_width": self.camera_width, "backend": self.backend,
+                   "stitch": self.stitch}
+        return policy_kwargs(self.controller, options, name=name)
+
+    def controller_kwargs(self) -> dict:
+        """`controllers.make` keywords of the policy options that are set."""
+        return self._policy_kwargs()
+
+
+def evaluate_run(cfg: EvalRun, cache: RolloutCache | None = None) -> dict:
+    """`evaluate` of the run `cfg` under its protocol (scene geometry on circle-swap maps, margin and episode rule).
+
+    Returns `evaluate`'s result with the protocol added: "protocol" (its parameters) and config["protocol"] (its
+    name).
+    """
+    protocol = get_protocol(cfg.protocol)
+    result = evaluate(cfg.controller, n_agents=cfg.agents, density=cfg.density, speed=cfg.speed, maps=cfg.maps,
+                      seed=cfg.seed, layout=cfg.layout,
+                      obstacles_xml=mjcf_input.allow_outside(cfg.obstacles, cfg.allow_outside_includes),
+                      controller_kwargs=cfg.controller_kwargs(), ev=protocol.eval_config(episode_s=cfg.episode_s),
+                      dynamic_fraction=cfg.dynamic, progress=not cfg.quiet, cache=cache,
+                      scene_overrides=protocol.scene_overrides() if cfg.layout == "circle-swap" else None)
+    result["protocol"] = protocol.as_dict()
+    result["config"]["protocol"] = protocol.name
+    return result
+
+
+def run(cfg: EvalRun) -> int:
+    """`panodp eval`: evaluates `cfg`, prints its settings line and metrics table, writes cfg.json if set."""
+    result = evaluate_run(cfg)
+    print(f"protocol={cfg.protocol} controller={cfg.controller} layout={cfg.layout} N={cfg.agents} "
+          f"rho={cfg.density} speed={'U[0.75,3.25]' if cfg.speed is None else cfg.speed} maps={cfg.maps} "
+          f"seed={cfg.seed} device={result['config']['device']}")
+    print(format_table(result))
+    if cfg.json:
+        os.makedirs(os.path.dirname(os.path.abspath(cfg.json)), exist_ok=True)
+        write_json(result, cfg.json)
+        print(f"wrote {cfg.json}")
+    return 0
 
 
 def format_table(result: dict) -> str:
