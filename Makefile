@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 DEMO_ARGS ?= $(shell test -f assets/policies/panodp/meta.json && echo "--controller panodp --camera-width 32" \
 	|| echo "--controller goal")
 
-.PHONY: demo test install clean-venv
+.PHONY: demo test test-slow install clean-venv
 
 # Exact versions from requirements.lock (pip constraints): every install gets the versions results were made with.
 LOCK := requirements.lock
@@ -36,8 +36,14 @@ demo: $(STAMP)
 		--density 1.0 --speed 2.0 --maps 1 --seed 0 --json out/demo.json
 
 # Two pytest-xdist workers (the CI machine has two cores); one test file per worker keeps module fixtures shared.
+# `make test`: the default suite (tests marked `slow` left out); `make test-slow`: the end-to-end tests marked
+# `slow` (wheel install, kill -9 and resume, two devices, every planner's scenes). CI (.ci/run) runs both.
+PYTEST = JAX_PLATFORMS=$${JAX_PLATFORMS:-cpu} $(BIN)/pytest -q -n $${TEST_WORKERS:-2} --dist loadfile
 test: $(STAMP)
-	JAX_PLATFORMS=$${JAX_PLATFORMS:-cpu} $(BIN)/pytest -q -n $${TEST_WORKERS:-2} --dist loadfile
+	$(PYTEST) -m "not slow"
+
+test-slow: $(STAMP)
+	$(PYTEST) -m slow
 
 clean-venv:
 	rm -rf $(VENV)

@@ -180,7 +180,12 @@ def test_registry_and_protocol():
     assert make("dcbf", alpha1=3.0).alpha1 == 3.0
 
 
-@pytest.mark.parametrize("name", NAMES)
+# dcbf (a CBF-QP) and apf (a potential field) in the default suite; the other five (about 35 s each on two cores)
+# in the slow tier (`make test-slow`).
+DEFAULT_SCENES = ("dcbf", "apf")
+
+
+@pytest.mark.parametrize("name", [n if n in DEFAULT_SCENES else pytest.param(n, marks=pytest.mark.slow) for n in NAMES])
 def test_scenes(name):
     tr, sc = _run(name)
     assert tr.pos.shape == (7, STEPS, N_SLOTS, 3)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from panodp_mjx import checkpoint, inference, panorama, policy as P
+from panodp_mjx import checkpoint, inference, panorama, policy as P, training
 from panodp_mjx import policy_controller
 from panodp_mjx.config import EvalConfig, PanoramaConfig, SensorConfig, to_dict
 from panodp_mjx.world import Obstacle, build_world
@@ -72,6 +72,7 @@ def concat_run(tmp_path_factory):
     return tc, run_dir, summary
 
 
+@pytest.mark.slow
 def test_concat_mlp_tiny_training_runs(concat_run):
     tc, run_dir, _ = concat_run
     rows = trainer.read_log(run_dir)
@@ -80,8 +81,17 @@ def test_concat_mlp_tiny_training_runs(concat_run):
     assert meta["policy"]["image_input"] == "views" and meta["policy"]["input_hw"] == [32, 8]
 
 
-def test_concat_mlp_inference_and_controller(concat_run):
-    _, run_dir, _ = concat_run
+@pytest.fixture(scope="module")
+def concat_export(tmp_path_factory):
+    """The tiny concat_mlp config's untrained policy, exported as a run exports it (trainer.export): no training."""
+    run_dir = str(tmp_path_factory.mktemp("concat_export"))
+    tr = training.make_trainer(trainer.load_config("tiny", {"variant": "concat_mlp", "name": "tiny_concat"}))
+    trainer.export(run_dir, tr, tr.init_state(), {})
+    return run_dir
+
+
+def test_concat_mlp_inference_and_controller(concat_export):
+    run_dir = concat_export
     pol = inference.load_policy(os.path.join(run_dir, "policy"))
     assert pol.raw_hw == (4, 16, 16) and pol.input_hw == (32, 8)
     img = pol.preprocess(np.full((3, 4, 16, 16), 5.0, np.float32))

@@ -289,6 +289,7 @@ def two_device_child(request, tmp_path_factory):
     err.close()
 
 
+@pytest.mark.slow
 def test_two_device_step_equals_one_device_step(two_device_child):
     proc, out, err = two_device_child
     assert proc.wait(timeout=900) == 0, open(err).read()[-3000:]
@@ -371,6 +372,7 @@ def test_missing_tensorboardx_is_refused_before_any_work(tmp_path, monkeypatch):
     assert not run_dir.exists()
 
 
+@pytest.mark.slow
 def test_sigkill_between_checkpoints_then_resume_loses_nothing(tiny_run, killed_child):
     """kill -9 after iteration 13 (newest checkpoint: 10), --resume to 30: every iteration logged once, and the
     weights and log equal the uninterrupted tiny_run's."""
@@ -393,6 +395,7 @@ def test_sigkill_between_checkpoints_then_resume_loses_nothing(tiny_run, killed_
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
+@pytest.mark.slow
 def test_remat_modes_give_the_same_loss_and_gradient(tiny_run):
     """remat only changes what the backward pass stores or recomputes: one training step of "policy" equals
     tiny_run's "step" (the default) in loss, gradient norm and updated weights, to float32."""
