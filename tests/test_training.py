@@ -22,9 +22,10 @@ def _held_out_loss(tr, params):
     """Mean loss on four fixed random batches of worlds (the training batches are fresh every iteration), read from
     the compiled training step: its logged loss is the loss at the weights it is given, on the worlds its RNG draws."""
     ts0 = tr.init_state().replace(params=params)
-    losses = []
+    replicated = jax.sharding.NamedSharding(tr.mesh, jax.sharding.PartitionSpec())  # as init_state places it: the
+    losses = []                                                                    # step's cache key holds the mesh
     for k in EVAL_KEYS:  # copies: the step donates its input
-        ts = jax.tree_util.tree_map(jax.numpy.array, ts0.replace(rng=k))
+        ts = jax.device_put(jax.tree_util.tree_map(jax.numpy.array, ts0.replace(rng=k)), replicated)
         losses.append(float(tr.step(ts)[1]["loss"]))
     return float(np.mean(losses))
 
