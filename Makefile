@@ -37,7 +37,8 @@ demo: $(STAMP)
 
 # Two pytest-xdist workers (the CI machine has two cores); one test file per worker keeps module fixtures shared.
 # `make test`: the default suite (tests marked `slow` left out); `make test-slow`: the end-to-end tests marked
-# `slow` (wheel install, kill -9 and resume, two devices, every planner's scenes). CI (.ci/run) runs both.
+# `slow` (wheel install, kill -9 and resume, two devices, every planner's scenes, a whole video, the margin table).
+# CI (.ci/run) runs both.
 PYTEST = JAX_PLATFORMS=$${JAX_PLATFORMS:-cpu} $(BIN)/pytest -q -n $${TEST_WORKERS:-2} --dist loadfile
 test: $(STAMP)
 	$(PYTEST) -m "not slow"

@@ -55,6 +55,7 @@ def test_margins_option_and_input_clip(capsys):
         EvalConfig(input_margin_m=-1.0)
 
 
+@pytest.mark.slow  # four episodes, the tables and the CLI: end to end
 def test_toy_margin_table(tmp_path):
     cfg = stress.RunConfig(8, 0.5)
     out = str(tmp_path)

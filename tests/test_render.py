@@ -130,6 +130,7 @@ def _gl_backend():
     return None, why
 
 
+@pytest.mark.slow  # simulate, render, encode and decode a whole video: end to end
 @pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # subprocess = fork + exec: safe
 def test_small_render_decodes_back(tmp_path):
     backend, why = _gl_backend()
