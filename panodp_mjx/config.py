@@ -30,6 +30,21 @@ def _check(cond: bool, cls: str, field: str, msg: str) -> None:
         raise ConfigError(f"{cls}.{field}: {msg}")
 
 
+def _is_int(v) -> bool:
+    """An int that is not a bool (YAML / --set values arrive typed)."""
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _check_scene_fields(cfg: Any, cls: str, layouts: Sequence[str]) -> None:
+    """The scene fields a study config shares (layout, agents, density, seed, dynamic), checked by name."""
+    _check(cfg.layout in layouts, cls, "layout", f"{cfg.layout!r} is not one of {', '.join(map(repr, layouts))}")
+    _check(_is_int(cfg.agents) and 1 <= cfg.agents <= MAX_AGENTS, cls, "agents",
+           f"must be an integer in [1, {MAX_AGENTS}], got {cfg.agents!r}")
+    _check(0 <= cfg.density <= MAX_DENSITY, cls, "density", f"must lie in [0, {MAX_DENSITY:g}], got {cfg.density!r}")
+    _check(_is_int(cfg.seed) and cfg.seed >= 0, cls, "seed", f"must be an integer >= 0, got {cfg.seed!r}")
+    _check(0 <= cfg.dynamic <= 1, cls, "dynamic", f"must lie in [0, 1], got {cfg.dynamic!r}")
+
+
 def _check_finite(obj: Any, cls: str) -> None:
     """Refuses NaN and +-inf in every float field (and float tuple) of the dataclass `obj`, naming the field."""
     for f in dataclasses.fields(obj):

@@ -17,8 +17,9 @@ from mujoco import mjx
 from tqdm.auto import tqdm
 
 from panodp_mjx import env as env_lib, jsonio, metrics, mjcf_input
-from panodp_mjx.config import (MAX_AGENTS, MAX_DENSITY, MAX_MAPS, SENSOR_BACKENDS, STITCH_MODES, DynamicsConfig,
-                               EvalConfig, PanoramaConfig, SceneConfig, SensorConfig, _check, _check_finite)
+from panodp_mjx.config import (MAX_MAPS, SENSOR_BACKENDS, STITCH_MODES, DynamicsConfig,
+                               EvalConfig, PanoramaConfig, SceneConfig, SensorConfig, _check, _check_finite,
+                               _check_scene_fields, _is_int)
 from panodp_mjx.controllers import Controller, make
 from panodp_mjx.metrics import METRIC_KEYS
 from panodp_mjx.provenance import device_kind, today, versions
@@ -352,10 +353,6 @@ def evaluate(
                        "versions": versions()}}
 
 
-def _is_int(v) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
 @dataclasses.dataclass(frozen=True)
 class EvalRun:
     """Options of `panodp eval` (`--config FILE.yaml`, `--set key=value` and the flags of the same names).
@@ -406,14 +403,7 @@ class EvalRun:
                f"{', '.join(CONTROLLER_NAMES)}")
         _check(self.controller in CONTROLLER_NAMES, c, "controller",
                f"unknown controller {self.controller!r}; allowed: {', '.join(CONTROLLER_NAMES)}")
-        _check(self.layout in EVAL_LAYOUTS, c, "layout",
-               f"{self.layout!r} is not one of {', '.join(map(repr, EVAL_LAYOUTS))}")
-        _check(_is_int(self.agents) and 1 <= self.agents <= MAX_AGENTS, c, "agents",
-               f"must be an integer in [1, {MAX_AGENTS}], got {self.agents!r}")
-        _check(0 <= self.density <= MAX_DENSITY, c, "density",
-               f"must lie in [0, {MAX_DENSITY:g}], got {self.density!r}")
-        _check(_is_int(self.seed) and self.seed >= 0, c, "seed", f"must be an integer >= 0, got {self.seed!r}")
-        _check(0 <= self.dynamic <= 1, c, "dynamic", f"must lie in [0, 1], got {self.dynamic!r}")
+        _check_scene_fields(self, c, EVAL_LAYOUTS)
         _check(self.speed is None or self.speed > 0, c, "speed", f"must be > 0 (m/s) or null, got {self.speed!r}")
         _check(_is_int(self.maps) and 1 <= self.maps <= MAX_MAPS, c, "maps",
                f"must be an integer in [1, {MAX_MAPS}], got {self.maps!r}")

@@ -31,8 +31,9 @@ import numpy as np
 from PIL import Image
 from tqdm.auto import tqdm
 
-from panodp_mjx.config import (MAX_AGENTS, MAX_DENSITY, SENSOR_BACKENDS, STITCH_MODES, DynamicsConfig, EvalConfig,
-                               PanoramaConfig, SceneConfig, SensorConfig, _check, _check_finite)
+from panodp_mjx.config import (SENSOR_BACKENDS, STITCH_MODES, DynamicsConfig, EvalConfig,
+                               PanoramaConfig, SceneConfig, SensorConfig, _check, _check_finite, _check_scene_fields,
+                               _is_int)
 from panodp_mjx.errors import RenderError
 from panodp_mjx.studies import replay
 from panodp_mjx.studies.overlays import PanoramaProbe, compose, depth_tile, overlay_frame, strip_layout
@@ -121,10 +122,6 @@ class VideoConfig:
                f"must be an integer >= 1, got {self.pano_every!r}")
 
 
-def _is_int(v) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
 @dataclasses.dataclass(frozen=True)
 class RenderConfig:
     """Options of `panodp render` (`--config FILE.yaml`, `--set key=value` and the flags of the same names).
@@ -169,14 +166,7 @@ class RenderConfig:
         from panodp_mjx.controllers.base import CONTROLLER_NAMES, policy_kwargs
         c = "RenderConfig"
         _check_finite(self, c)
-        _check(self.layout in RENDER_LAYOUTS, c, "layout",
-               f"{self.layout!r} is not one of {', '.join(map(repr, RENDER_LAYOUTS))}")
-        _check(_is_int(self.agents) and 1 <= self.agents <= MAX_AGENTS, c, "agents",
-               f"must be an integer in [1, {MAX_AGENTS}], got {self.agents!r}")
-        _check(0 <= self.density <= MAX_DENSITY, c, "density",
-               f"must lie in [0, {MAX_DENSITY:g}], got {self.density!r}")
-        _check(_is_int(self.seed) and self.seed >= 0, c, "seed", f"must be an integer >= 0, got {self.seed!r}")
-        _check(0 <= self.dynamic <= 1, c, "dynamic", f"must lie in [0, 1], got {self.dynamic!r}")
+        _check_scene_fields(self, c, RENDER_LAYOUTS)
         _check(self.controller in CONTROLLER_NAMES, c, "controller",
                f"unknown controller {self.controller!r}; allowed: {', '.join(CONTROLLER_NAMES)}")
         _check(self.camera_width is None or (_is_int(self.camera_width) and self.camera_width >= 1), c,

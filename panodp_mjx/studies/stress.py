@@ -57,7 +57,7 @@ import numpy as np
 from panodp_mjx.studies import tables
 from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES, Protocol, get_protocol
 from panodp_mjx import jsonio
-from panodp_mjx.config import DynamicsConfig, EvalConfig, _check, _check_finite
+from panodp_mjx.config import DynamicsConfig, EvalConfig, _check, _check_finite, _is_int
 from panodp_mjx.controllers.base import CONTROLLER_NAMES
 from panodp_mjx.metrics import METRIC_KEYS
 from panodp_mjx.provenance import device_kind, now, today, versions
@@ -530,10 +530,6 @@ def check_study_options(cfg, cls: str, counts: Sequence[str]) -> None:
                f"must be a policy folder or null, got {v!r}")
     for name in ("quick", "tables_only", "quiet"):
         _check(isinstance(getattr(cfg, name), bool), cls, name, f"must be true or false, got {getattr(cfg, name)!r}")
-
-
-def _is_int(v) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
 
 
 def checkpoint_kwargs(cfg) -> dict:
