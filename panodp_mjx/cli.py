@@ -8,11 +8,10 @@ import os
 import shutil
 import sys
 
-from panodp_mjx.config import MAX_AGENTS, MAX_DENSITY, MAX_MAPS, SENSOR_BACKENDS, STITCH_MODES
+from panodp_mjx.config import (MAX_AGENTS, MAX_DENSITY, MAX_EPISODE_S, MAX_MAPS, MAX_SEED, RANDOM_SPEED_WORDS,
+                               SENSOR_BACKENDS, STITCH_MODES)
 from panodp_mjx.errors import PanoDPError
 
-MAX_SEED = 2**31 - 1
-MAX_EPISODE_S = 3600.0  # s
 MAX_IMAGE_PX = 8192
 MIN_FREE_BYTES = 2**20  # an output folder's disk must have this much free space before the work starts
 
@@ -49,7 +48,7 @@ def _seed(s):
 
 
 def _speed(s):
-    if s in ("rand", "random"):
+    if s in RANDOM_SPEED_WORDS:
         return None
     try:
         v = float(s)

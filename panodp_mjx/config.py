@@ -23,6 +23,12 @@ MAX_AGENTS = 4096
 MAX_DENSITY = 10.0
 # Most maps one evaluation run may ask for (each map is a generated scene and an episode).
 MAX_MAPS = 1000
+# Longest episode a study may ask for, s (the paper protocol's longest automatic length is 120 s).
+MAX_EPISODE_S = 3600.0
+# Largest scene / run seed (numpy's seed range).
+MAX_SEED = 2**31 - 1
+# The words that ask for random per-drone speeds where a speed field is `null` in a config.
+RANDOM_SPEED_WORDS = ("rand", "random")
 
 
 def _check(cond: bool, cls: str, field: str, msg: str) -> None:
@@ -41,8 +47,34 @@ def _check_scene_fields(cfg: Any, cls: str, layouts: Sequence[str]) -> None:
     _check(_is_int(cfg.agents) and 1 <= cfg.agents <= MAX_AGENTS, cls, "agents",
            f"must be an integer in [1, {MAX_AGENTS}], got {cfg.agents!r}")
     _check(0 <= cfg.density <= MAX_DENSITY, cls, "density", f"must lie in [0, {MAX_DENSITY:g}], got {cfg.density!r}")
-    _check(_is_int(cfg.seed) and cfg.seed >= 0, cls, "seed", f"must be an integer >= 0, got {cfg.seed!r}")
+    _check(_is_int(cfg.seed) and 0 <= cfg.seed <= MAX_SEED, cls, "seed",
+           f"must be an integer in [0, {MAX_SEED}], got {cfg.seed!r}")
     _check(0 <= cfg.dynamic <= 1, cls, "dynamic", f"must lie in [0, 1], got {cfg.dynamic!r}")
+
+
+def _check_episode_s(cfg: Any, cls: str) -> None:
+    """A study's `episode_s`: null (the automatic length) or a length in (0, MAX_EPISODE_S] s."""
+    v = cfg.episode_s
+    _check(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v <= MAX_EPISODE_S), cls,
+           "episode_s", f"must be in (0, {MAX_EPISODE_S:g}] (s) or null, got {v!r}")
+
+
+def random_speed_field(default: float | None = None) -> Any:
+    """A speed field (m/s) whose `null` means random per-drone speeds; 'rand' / 'random' are read as null."""
+    return dataclasses.field(default=default, metadata={"aliases": {w: None for w in RANDOM_SPEED_WORDS}})
+
+
+def _check_policy_option_fields(cfg: Any, cls: str) -> None:
+    """The learned-policy options a study config shares (camera_width, backend, stitch), checked by name.
+
+    Which controller each option applies to is checked by `controllers.base.policy_kwargs`.
+    """
+    _check(cfg.camera_width is None or (_is_int(cfg.camera_width) and cfg.camera_width >= 1), cls,
+           "camera_width", f"must be an integer >= 1 or null, got {cfg.camera_width!r}")
+    _check(cfg.backend is None or cfg.backend in SENSOR_BACKENDS, cls, "backend",
+           f"{cfg.backend!r} is not one of {', '.join(map(repr, SENSOR_BACKENDS))}")
+    _check(cfg.stitch is None or cfg.stitch in STITCH_MODES, cls, "stitch",
+           f"{cfg.stitch!r} is not one of {', '.join(map(repr, STITCH_MODES))}")
 
 
 def _check_finite(obj: Any, cls: str) -> None:
@@ -501,6 +533,12 @@ def _value(where: str, tp: Any, value: Any) -> Any:
     return value
 
 
+def _alias(field: dataclasses.Field, value: Any) -> Any:
+    """The value a field's `aliases` metadata maps a string to (e.g. 'rand' -> None), else the value."""
+    aliases = field.metadata.get("aliases", {})
+    return aliases[value] if isinstance(value, str) and value in aliases else value
+
+
 def from_dict(cls: type[T], data: Mapping[str, Any] | None, where: str | None = None) -> T:
     """Builds dataclass `cls` from a mapping, refusing unknown keys by name.
 
@@ -516,7 +554,7 @@ def from_dict(cls: type[T], data: Mapping[str, Any] | None, where: str | None = 
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise ConfigError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(fields)}")
-    kwargs = {k: _coerce(where, fields[k], v, hints) for k, v in data.items()}
+    kwargs = {k: _coerce(where, fields[k], _alias(fields[k], v), hints) for k, v in data.items()}
     try:
         return cls(**kwargs)
     except ConfigError as e:

@@ -99,6 +99,15 @@ def test_eval_config_defaults_and_flags_over_set_over_file(tmp_path):
     assert (cfg.controller, cfg.maps, cfg.agents, cfg.speed, cfg.protocol) == ("dpd", 4, 16, None, "paper")
 
 
+@pytest.mark.parametrize("word", ["rand", "random"])
+def test_random_speed_word_in_set_and_yaml_means_null(tmp_path, word):
+    path = tmp_path / "eval.yaml"
+    path.write_text(f"controller: goal\nspeed: {word}\n")
+    assert _config("eval", "--config", str(path)).speed is None
+    assert _config("eval", "--controller", "goal", "--set", f"speed={word}").speed is None
+    assert _config("render", "--set", f"speed={word}").speed is None
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--controller", "goal", "--set", "mapz=2"], r"EvalRun: unknown key(s) ['mapz']; allowed: ['agents'"),
     (["--controller", "goal", "--set", "maps=0"], "EvalRun.maps: must be an integer in [1, 1000], got 0"),
@@ -107,6 +116,15 @@ def test_eval_config_defaults_and_flags_over_set_over_file(tmp_path):
     (["--controller", "goal", "--set", "layout=train"], "EvalRun.layout: 'train' is not one of 'circle-swap', "
                                                         "'bamboo'"),
     (["--controller", "goal", "--set", "protocol=v2"], "EvalRun.protocol: unknown protocol 'v2'; allowed: v1, paper"),
+    (["--controller", "panodp", "--set", "camera_width=0"], "EvalRun.camera_width: must be an integer >= 1 or null, "
+                                                             "got 0"),
+    (["--controller", "panodp", "--set", "backend=cuda"], "EvalRun.backend: 'cuda' is not one of 'auto', 'jax', "
+                                                           "'kernel'"),
+    (["--controller", "panodp", "--set", "stitch=max"], "EvalRun.stitch: 'max' is not one of 'bilinear', 'min'"),
+    (["--controller", "goal", "--set", "episode_s=4000"], "EvalRun.episode_s: must be in (0, 3600] (s) or null, "
+                                                           "got 4000.0"),
+    (["--controller", "goal", "--set", "seed=3000000000"], "EvalRun.seed: must be an integer in [0, 2147483647]"),
+    (["--controller", "goal", "--set", "speed=fast"], "EvalRun.speed: expected float, got 'fast'"),
     (["--set", "controller=bogus"], "EvalRun.controller: unknown controller 'bogus'; allowed: goal, panodp"),
     (["--agents", "2"], "EvalRun.controller: is required (--controller NAME, or controller: NAME in --config / "
                         "--set); allowed: goal, panodp"),

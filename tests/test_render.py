@@ -200,7 +200,10 @@ def test_render_set_reaches_nested_fields_and_bad_keys_are_refused_by_name(tmp_p
                           (["--set", "video.view=top"], r"VideoConfig.view: 'top' is not one of 'overhead', 'chase'"),
                           (["--set", "layout=train"], r"RenderConfig.layout: 'train' is not one of"),
                           (["--set", "agents=0"], r"RenderConfig.agents: must be an integer in \[1, "),
-                          (["--set", "speed=-1"], r"RenderConfig.speed: must be > 0")):
+                          (["--set", "speed=-1"], r"RenderConfig.speed: must be > 0"),
+                          (["--set", "episode_s=4000"], r"RenderConfig.episode_s: must be in \(0, 3600\]"),
+                          (["--set", "backend=cuda"], r"RenderConfig.backend: 'cuda' is not one of"),
+                          (["--set", "camera_width=0"], r"RenderConfig.camera_width: must be an integer >= 1")):
         with pytest.raises(ConfigError, match=message):
             _render_config(*argv)
 

@@ -17,9 +17,9 @@ from mujoco import mjx
 from tqdm.auto import tqdm
 
 from panodp_mjx import env as env_lib, jsonio, metrics, mjcf_input
-from panodp_mjx.config import (MAX_MAPS, SENSOR_BACKENDS, STITCH_MODES, DynamicsConfig,
-                               EvalConfig, PanoramaConfig, SceneConfig, SensorConfig, _check, _check_finite,
-                               _check_scene_fields, _is_int)
+from panodp_mjx.config import (MAX_MAPS, DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig, _check,
+                               _check_episode_s, _check_finite, _check_policy_option_fields, _check_scene_fields,
+                               _is_int, random_speed_field)
 from panodp_mjx.controllers import Controller, make
 from panodp_mjx.metrics import METRIC_KEYS
 from panodp_mjx.provenance import device_kind, today, versions
@@ -383,7 +383,7 @@ class EvalRun:
     dynamic: float = 0.0
     obstacles: str | None = None
     allow_outside_includes: bool = False
-    speed: float | None = None
+    speed: float | None = random_speed_field(None)
     maps: int = 3
     episode_s: float | None = None
     checkpoint: str | None = None
@@ -407,14 +407,8 @@ class EvalRun:
         _check(self.speed is None or self.speed > 0, c, "speed", f"must be > 0 (m/s) or null, got {self.speed!r}")
         _check(_is_int(self.maps) and 1 <= self.maps <= MAX_MAPS, c, "maps",
                f"must be an integer in [1, {MAX_MAPS}], got {self.maps!r}")
-        _check(self.episode_s is None or self.episode_s > 0, c, "episode_s",
-               f"must be > 0 (s) or null, got {self.episode_s!r}")
-        _check(self.camera_width is None or (_is_int(self.camera_width) and self.camera_width >= 1), c,
-               "camera_width", f"must be an integer >= 1 or null, got {self.camera_width!r}")
-        _check(self.backend is None or self.backend in SENSOR_BACKENDS, c, "backend",
-               f"{self.backend!r} is not one of {', '.join(map(repr, SENSOR_BACKENDS))}")
-        _check(self.stitch is None or self.stitch in STITCH_MODES, c, "stitch",
-               f"{self.stitch!r} is not one of {', '.join(map(repr, STITCH_MODES))}")
+        _check_episode_s(self, c)
+        _check_policy_option_fields(self, c)
         self._policy_kwargs(name=lambda key: f"{c}.{key}:")
         _check(self.protocol in PROTOCOL_NAMES, c, "protocol",
                f"unknown protocol {self.protocol!r}; allowed: {', '.join(PROTOCOL_NAMES)}")

@@ -31,9 +31,9 @@ import numpy as np
 from PIL import Image
 from tqdm.auto import tqdm
 
-from panodp_mjx.config import (SENSOR_BACKENDS, STITCH_MODES, DynamicsConfig, EvalConfig,
-                               PanoramaConfig, SceneConfig, SensorConfig, _check, _check_finite, _check_scene_fields,
-                               _is_int)
+from panodp_mjx.config import (DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig, _check,
+                               _check_episode_s, _check_finite, _check_policy_option_fields, _check_scene_fields,
+                               _is_int, random_speed_field)
 from panodp_mjx.errors import RenderError
 from panodp_mjx.studies import replay
 from panodp_mjx.studies.overlays import PanoramaProbe, compose, depth_tile, overlay_frame, strip_layout
@@ -154,7 +154,7 @@ class RenderConfig:
     camera_width: int | None = None
     backend: str | None = None
     stitch: str | None = None
-    speed: float | None = 2.0
+    speed: float | None = random_speed_field(2.0)
     episode_s: float | None = None
     video: VideoConfig = VideoConfig()
     at: float | None = None
@@ -169,16 +169,10 @@ class RenderConfig:
         _check_scene_fields(self, c, RENDER_LAYOUTS)
         _check(self.controller in CONTROLLER_NAMES, c, "controller",
                f"unknown controller {self.controller!r}; allowed: {', '.join(CONTROLLER_NAMES)}")
-        _check(self.camera_width is None or (_is_int(self.camera_width) and self.camera_width >= 1), c,
-               "camera_width", f"must be an integer >= 1 or null, got {self.camera_width!r}")
-        _check(self.backend is None or self.backend in SENSOR_BACKENDS, c, "backend",
-               f"{self.backend!r} is not one of {', '.join(map(repr, SENSOR_BACKENDS))}")
-        _check(self.stitch is None or self.stitch in STITCH_MODES, c, "stitch",
-               f"{self.stitch!r} is not one of {', '.join(map(repr, STITCH_MODES))}")
+        _check_policy_option_fields(self, c)
         policy_kwargs(self.controller, self._policy_options(), name=lambda key: f"{c}.{key}:")
         _check(self.speed is None or self.speed > 0, c, "speed", f"must be > 0 (m/s) or null, got {self.speed!r}")
-        _check(self.episode_s is None or self.episode_s > 0, c, "episode_s",
-               f"must be > 0 (s) or null, got {self.episode_s!r}")
+        _check_episode_s(self, c)
         _check(self.at is None or self.at >= 0, c, "at", f"must be >= 0 (s) or null, got {self.at!r}")
         for name in ("obstacles", "scene", "out", "save_trajectory", "trajectory", "checkpoint"):
             v = getattr(self, name)

@@ -57,7 +57,7 @@ import numpy as np
 from panodp_mjx.studies import tables
 from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES, Protocol, get_protocol
 from panodp_mjx import jsonio
-from panodp_mjx.config import DynamicsConfig, EvalConfig, _check, _check_finite, _is_int
+from panodp_mjx.config import DynamicsConfig, EvalConfig, _check, _check_episode_s, _check_finite, _is_int
 from panodp_mjx.controllers.base import CONTROLLER_NAMES
 from panodp_mjx.metrics import METRIC_KEYS
 from panodp_mjx.provenance import device_kind, now, today, versions
@@ -595,8 +595,7 @@ class StressConfig:
         _check_finite(self, c)
         check_study_options(self, c, ("maps",))
         check_method_names(self.methods, c)
-        _check(self.episode_s is None or (isinstance(self.episode_s, (int, float)) and self.episode_s > 0), c,
-               "episode_s", f"must be > 0 (s) or null, got {self.episode_s!r}")
+        _check_episode_s(self, c)
         _check(len(self.shard) == 2 and all(_is_int(x) for x in self.shard) and 0 <= self.shard[0] < self.shard[1],
                c, "shard", f"must be [K, N] with 0 <= K < N, got {self.shard!r}")
         _check(self.protocol in PROTOCOL_NAMES, c, "protocol",
