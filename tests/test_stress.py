@@ -103,6 +103,29 @@ def test_paper_panels_cover_the_sweeps():
     assert len(stress.unique_configs(panels)) == 11  # (a) N=256 is (b) rho=1
 
 
+def test_paper_table_has_every_sweep_cell_and_the_comparison_arithmetic():
+    from panodp_mjx.studies import paper_table
+    keys = [c.key for c in stress.unique_configs(stress.paper_panels())]
+    assert sorted(paper_table.PAPER_STRESS) == sorted(keys)
+    assert all(sorted(row) == sorted(stress.PAPER_METHODS) for row in paper_table.PAPER_STRESS.values())
+    # spot checks against the paper's text (Sec. stress test): PanoDP 87.2 % at N = 512, D-CBF 84.4 %, DPD† 62.2 %
+    assert paper_table.paper_cell("N512_rho1_vrand", "panodp") == {"sr": 87.2, "cr": 0.88, "mfct": 48.6}
+    assert paper_table.paper_cell("N512_rho1_vrand", "dcbf")["sr"] == 84.4
+    assert paper_table.paper_cell("N256_rho1_v3", "dpd")["sr"] == 44.5
+    assert paper_table.paper_cell("N64_rho1_vrand", "dwa_tuned") == paper_table.paper_cell("N64_rho1_vrand", "dwa")
+    assert paper_table.paper_cell("N64_rho1_vrand", "goal") is None
+    results = {"dwa": {"N64_rho1_vrand": {"mean": {"sr": 0.651, "cr": 0.55, "mfct": 13.4}},
+                       "N128_rho1_vrand": {"mean": {"sr": 0.495, "cr": 0.93, "mfct": float("nan")}}},
+               "goal": {"N64_rho1_vrand": {"mean": {"sr": 0.1, "cr": 2.0, "mfct": 8.0}}}}
+    d = paper_table.row_differences(results["dwa"], "dwa", ["N64_rho1_vrand", "N128_rho1_vrand"])
+    assert d["sr"] == pytest.approx((abs(65.1 - 62.0) + abs(49.5 - 60.2)) / 2)
+    assert d["cr"] == pytest.approx((0.10 + 0.20) / 2) and d["mfct"] == pytest.approx(13.4 - 3.9)  # NaN left out
+    md = paper_table.render_comparison_markdown(results, ["dwa", "goal", "apf"], ["N64_rho1_vrand", "N128_rho1_vrand"])
+    assert "| DWA | 65.1 | 62.0 | 0.55 | 0.65 | 13.4 | 3.9 |" in md and "| DWA | 49.5 | 60.2 | 0.93 | 0.73 | – | 5.9 |" in md
+    assert "| Goal, no avoidance (ref.) | 10.0 | – |" in md and "APF" not in md
+    assert "| DWA | 6.9 | 0.15 | 9.5 | 2 |" in md and "| Goal, no avoidance (ref.) | – | – | – | 0 |" in md
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Identical maps
 
@@ -151,6 +174,8 @@ def test_quick_sweep_writes_and_resumes(tmp_path):
     tex = open(os.path.join(out, "stress_table.tex")).read()
     assert "APF-CPP" in md and "Goal" in md and "no_such_method" in md and r"\begin{tabular}" in tex
     assert "**" in md and r"\textbf" in tex
+    cmp = open(os.path.join(out, "paper_comparison.md")).read()
+    assert "protocol `v1`" in cmp and "| APF-CPP |" in cmp and "Mean |ours − paper| per row" in cmp
     # second call: nothing recomputed
     s2 = stress.run_sweep(panels, methods, out, maps=1, ev=ev, progress=False, log=logs.append)
     assert s2["ran"] == [] and sorted(s2["already_done"]) == sorted(s1["ran"])

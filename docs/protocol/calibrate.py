@@ -14,8 +14,6 @@ import json
 import sys
 import time
 
-PAPER_A = {64: {"apf": (39.6, 2.14, 2.5), "dwa": (62.0, 0.65, 3.9)},
-           128: {"apf": (22.7, 3.72, 3.0), "dwa": (60.2, 0.73, 5.9)}}
 
 
 def main(argv=None):
@@ -31,6 +29,7 @@ def main(argv=None):
     p.add_argument("--json", default=None)
     a = p.parse_args(argv)
     from panodp_mjx.studies import episode
+    from panodp_mjx.studies.paper_table import PAPER_STRESS
     from panodp_mjx.studies.protocol import get_protocol
     seeds = [int(s) for s in a.seeds.split(",")]
     if not a.allow_reported and any(s < 100 for s in seeds):
@@ -49,7 +48,7 @@ def main(argv=None):
                                  scene_overrides=proto.scene_overrides(), progress=False, cache=cache)
             rows.append(r["maps"][0])
         mean = {k: sum(r[k] for r in rows) / len(rows) for k in ("sr", "cr", "mfct", "arrival", "arrival_safe")}
-        ref = PAPER_A.get(a.agents, {}).get(m.removesuffix("_tuned"))
+        ref = PAPER_STRESS.get(f"N{a.agents}_rho1_vrand", {}).get(m.removesuffix("_tuned"))
         refs = f"  paper SR {ref[0]:.1f} CR {ref[1]:.2f} MFCT {ref[2]:.1f}" if ref else ""
         print(f"{m:5} N={a.agents} {over}: SR {100 * mean['sr']:5.1f} CR {mean['cr']:.2f} MFCT {mean['mfct']:5.1f} "
               f"arr+safe {100 * mean['arrival_safe']:5.1f} ep {rows[0]['episode_s']:.1f}s "
