@@ -1,6 +1,6 @@
-<!-- Quadrotor visual model of panodp_mjx/quadrotor.py (geom group 2, contype = conaffinity = 0,
+<!-- Quadrotor visual model of panodp_mjx/sim/quadrotor.py (geom group 2, contype = conaffinity = 0,
      zero mass), on a mocap body with its collision-proxy sphere (group 1). Regenerate with
-     `python -m panodp_mjx.quadrotor --out assets/quadrotor.xml`. -->
+     `python -m panodp_mjx.sim.quadrotor --out assets/quadrotor.xml`. -->
 <mujoco model="quadrotor_visual">
   <compiler angle="radian"/>
 

@@ -1,4 +1,4 @@
-"""The fused depth kernel (`panodp_mjx.depth_kernel`) against mujoco.mj_ray and against the JAX caster.
+"""The fused depth kernel (`panodp_mjx.sim.depth_kernel`) against mujoco.mj_ray and against the JAX caster.
 
     python bench/bench_kernel.py parity [--scenes 16 --drones 8 --obstacles 40 --res 64] [--json out.json]
     python bench/bench_kernel.py speed  [--worlds 128 --drones 8 --res 64 --tiles 16x16,8x16 --warps 2,4]
@@ -29,8 +29,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from bench_sensing import TRAIN_TYPE_CYCLE, big_scene, timed, train_scene  # noqa: E402  same folder
 from test_raycast import make_scene, mj_ray_depth, random_rotation  # noqa: E402  the tests' scenes, mj_ray
 
-from panodp_mjx import depth_kernel, jsonio, raycast  # noqa: E402
-from panodp_mjx.cameras import camera_dirs_b  # noqa: E402
+from panodp_mjx import jsonio  # noqa: E402
+from panodp_mjx.sim import depth_kernel, raycast  # noqa: E402
+from panodp_mjx.sim.cameras import camera_dirs_b  # noqa: E402
 from panodp_mjx.config import SensorConfig  # noqa: E402
 from panodp_mjx.provenance import device_kind, today  # noqa: E402
 

@@ -13,9 +13,9 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from panodp_mjx import dynamics
+from panodp_mjx.sim import dynamics
 from panodp_mjx.config import DynamicsConfig
-from panodp_mjx.world import build_world
+from panodp_mjx.sim.world import build_world
 
 
 def main(argv=None) -> int:

@@ -28,10 +28,10 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from panodp_mjx import raycast
-from panodp_mjx.cameras import camera_dirs_b
+from panodp_mjx.sim import raycast
+from panodp_mjx.sim.cameras import camera_dirs_b
 from panodp_mjx.config import SensorConfig
-from panodp_mjx.world import Obstacle, build_world
+from panodp_mjx.sim.world import Obstacle, build_world
 
 ACCURACY_TOL_M = 0.01  # a pixel "differs" from the dense reference by more than this
 TRAIN_HALF_EXTENT_M = 12.0  # training world: obstacles and drones in a 24 m × 24 m square

@@ -30,7 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from bench_sensing import TRAIN_TYPE_CYCLE, int_list, timed, train_scene  # same folder (python bench/...)
-from panodp_mjx import jsonio, raycast
+from panodp_mjx import jsonio
+from panodp_mjx.sim import raycast
 from panodp_mjx.config import SensorConfig
 from panodp_mjx.provenance import device_kind, today
 

@@ -17,9 +17,10 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from panodp_mjx import env as env_lib, policy, scene, sensing, train_worlds
+from panodp_mjx.policy import network as policy
+from panodp_mjx.sim import env as env_lib, scene, sensing, train_worlds
 from panodp_mjx.config import SENSOR_BACKENDS, DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig
-from panodp_mjx.policy_controller import PolicyController
+from panodp_mjx.policy.controller import PolicyController
 
 
 def _controller(sensor, pano):

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from panodp_mjx import dynamics, train_worlds
+from panodp_mjx.sim import dynamics, train_worlds
 from panodp_mjx.config import DynamicsConfig
 from panodp_mjx.provenance import device_kind, today
 

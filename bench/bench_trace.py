@@ -1,5 +1,5 @@
 """Trace time of one `mjx.step` / `mjx.kinematics` of a circle-swap world of N drones, with and without the
-qpos-table cache of panodp_mjx/mjx_trace.py (each setting in a fresh process; CPU is enough: tracing is Python).
+qpos-table cache of panodp_mjx/sim/mjx_trace.py (each setting in a fresh process; CPU is enough: tracing is Python).
 
     python bench/bench_trace.py --agents 128,512,4096 [--without 128,512]
 """
@@ -17,10 +17,10 @@ import json, sys, time
 import jax
 from mujoco import mjx
 from mujoco.mjx._src import scan
-import panodp_mjx.dynamics  # installs the cache
+import panodp_mjx.sim.dynamics  # installs the cache
 if sys.argv[2] == "0":  # undo it: the functions MJX ships
     scan._q_jointid, scan._q_bodyid = scan._q_jointid.__wrapped__, scan._q_bodyid.__wrapped__
-from panodp_mjx import scene
+from panodp_mjx.sim import scene
 from panodp_mjx.config import SceneConfig
 w = scene.circle_swap(SceneConfig(n_agents=int(sys.argv[1]), density=1.0, seed=0))
 mx = mjx.put_model(w.model); d = mjx.make_data(mx)

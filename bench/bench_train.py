@@ -17,7 +17,9 @@ import time
 
 import jax
 
-from panodp_mjx import jsonio, sensing, training
+from panodp_mjx import jsonio
+from panodp_mjx.learn import training
+from panodp_mjx.sim import sensing
 from panodp_mjx.config import SENSOR_BACKENDS, merge_overrides, parse_overrides
 from panodp_mjx.learn import trainer
 
@@ -28,7 +30,7 @@ PARTS = ("sensing", "stitch", "observe", "policy", "physics", "clearance", "loss
 
 def _unroll_substeps() -> None:
     """Experiment: dynamics.control_step with its sub-step scan unrolled (same arithmetic, no XLA loop)."""
-    from panodp_mjx import dynamics
+    from panodp_mjx.sim import dynamics
     scan = jax.lax.scan
 
     class _Lax:

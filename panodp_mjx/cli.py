@@ -239,7 +239,7 @@ def _nested(key: str, value) -> dict:
 
 
 def cmd_scene(a) -> int:
-    from panodp_mjx import layouts, mjcf_io
+    from panodp_mjx.sim import layouts, mjcf_io
     from panodp_mjx.config import SceneConfig
     cfg = SceneConfig(layout=a.layout, n_agents=a.agents, density=a.density, seed=a.seed, dynamic_fraction=a.dynamic,
                       yaw_rad=a.yaw)
@@ -251,7 +251,7 @@ def cmd_scene(a) -> int:
 
 
 def cmd_depth(a) -> int:
-    from panodp_mjx import depth_export
+    from panodp_mjx.sim import depth_export
     from panodp_mjx.config import SensorConfig
     path = depth_export.export_depth(a.scene, a.agent, a.out, sensor=SensorConfig(backend=a.backend))
     print(f"wrote {path}")
@@ -361,7 +361,7 @@ def cmd_render(a) -> int:
 
 
 def cmd_export(a) -> int:
-    from panodp_mjx import onnx_export
+    from panodp_mjx.policy import onnx_export
     path, err = onnx_export.export(a.checkpoint, a.out)
     check = "not checked (onnxruntime missing)" if err is None else f"matches the JAX policy to {err:.1e}"
     print(f"wrote {path}: inputs {', '.join(onnx_export.INPUTS)}, outputs {', '.join(onnx_export.OUTPUTS)}; {check}")

@@ -88,7 +88,7 @@ def _check_finite(obj: Any, cls: str) -> None:
 
 @dataclasses.dataclass(frozen=True)
 class WindConfig:
-    """Stochastic spatio-temporal wind of the bamboo forest (panodp_mjx/wind.py; docs/SCENES.md).
+    """Stochastic spatio-temporal wind of the bamboo forest (panodp_mjx/sim/wind.py; docs/SCENES.md).
 
     u(x, t) = mean_mps + turbulence + gusts, world frame, m/s, added to the per-episode constant wind.
 
@@ -134,7 +134,7 @@ class WindConfig:
 
 @dataclasses.dataclass(frozen=True)
 class BambooConfig:
-    """Bamboo-forest OOD layout (panodp_mjx/bamboo.py; docs/SCENES.md). Lengths in m, angles in degrees.
+    """Bamboo-forest OOD layout (panodp_mjx/sim/bamboo.py; docs/SCENES.md). Lengths in m, angles in degrees.
 
     Attributes:
       pattern: 'swap' (two groups cross a rectangular forest from opposite sides) or 'circle' (a circle swap

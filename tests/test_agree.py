@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from panodp_mjx.metrics import METRIC_KEYS
+from panodp_mjx.sim.metrics import METRIC_KEYS
 from panodp_mjx.studies import agree, stress
 
 

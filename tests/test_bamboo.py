@@ -1,5 +1,5 @@
 """Bamboo-forest layout (seeded, valid MJCF, ray-castable), thin-stalk visibility through stitch + max-pool, and the
-wind field's documented statistics (panodp_mjx/bamboo.py, panodp_mjx/wind.py, docs/SCENES.md)."""
+wind field's documented statistics (panodp_mjx/sim/bamboo.py, panodp_mjx/sim/wind.py, docs/SCENES.md)."""
 
 import math
 
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import bamboo, dynamics, layouts, mjcf_io, panorama, raycast, scene, wind
+from panodp_mjx.sim import bamboo, dynamics, layouts, mjcf_io, panorama, raycast, scene, wind
 from panodp_mjx.config import BambooConfig, DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig, WindConfig
-from panodp_mjx.world import Obstacle, build_world, info_from_model
+from panodp_mjx.sim.world import Obstacle, build_world, info_from_model
 
 SMALL = BambooConfig(forest_length_m=8.0, forest_width_m=8.0, stalks_per_m2=0.5, leaves_per_stalk=2)
 

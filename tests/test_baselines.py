@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import env as env_lib, train_worlds
+from panodp_mjx.sim import env as env_lib, train_worlds
 from panodp_mjx.baselines import BASELINES, common as C
 from panodp_mjx.config import DynamicsConfig, EvalConfig
 from panodp_mjx.controllers.base import CONTROLLER_NAMES, Observation, ObstacleState, make
-from panodp_mjx.world import build_world
+from panodp_mjx.sim.world import build_world
 
 NAMES = ("dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "orca")
 CBF = ("dcbf", "cbfaf", "hilcbf")

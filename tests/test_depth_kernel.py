@@ -7,8 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from panodp_mjx import depth_kernel, raycast, sensing
-from panodp_mjx.cameras import camera_dirs_b
+from panodp_mjx.sim import depth_kernel, raycast, sensing
+from panodp_mjx.sim.cameras import camera_dirs_b
 from panodp_mjx.config import ConfigError, SensorConfig, from_dict
 from test_raycast import (D_MAX, SMALL_SENSOR, TOL_M, drone_origins, make_scene, mj_ray_depth, random_rotation,
                           two_sized_worlds)
@@ -114,7 +114,8 @@ def test_kernel_matches_mj_ray_on_gpu(seed):
 
 
 def test_depth_export_backends_agree_and_cli_backend_option(tmp_path, monkeypatch):
-    from panodp_mjx import cli, depth_export
+    from panodp_mjx import cli
+    from panodp_mjx.sim import depth_export
     from panodp_mjx.errors import PanoDPError
     scene_xml = str(tmp_path / "s.xml")
     assert cli.main(["scene", "--layout", "circle-swap", "--agents", "4", "--seed", "0", "--out", scene_xml]) == 0

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import dynamics
+from panodp_mjx.sim import dynamics
 from panodp_mjx.config import DynamicsConfig
-from panodp_mjx.world import build_world
+from panodp_mjx.sim.world import build_world
 
 DYN = DynamicsConfig(randomize=False, disturbance_std_mps2=0.0)
 

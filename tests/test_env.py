@@ -1,4 +1,4 @@
-"""panodp_mjx/env.py: the episode start, observe (margin input; views or panorama), the rollout (its record and its
+"""panodp_mjx/sim/env.py: the episode start, observe (margin input; views or panorama), the rollout (its record and its
 step limit) and moving obstacles, on small CPU worlds."""
 
 import jax
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import dynamics, env as env_lib, layouts, panorama
+from panodp_mjx.sim import dynamics, env as env_lib, layouts, panorama
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig
 from panodp_mjx.controllers import make
-from panodp_mjx.world import Obstacle, build_world
+from panodp_mjx.sim.world import Obstacle, build_world
 
 SMALL_SENSOR = SensorConfig(width=16, height=16, max_candidates=16)
 SMALL_PANO = PanoramaConfig(height=24, width=64, pool=(2, 2))

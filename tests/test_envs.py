@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from panodp_mjx import envs, losses, observation
+from panodp_mjx.learn import envs, losses
+from panodp_mjx.sim import observation
 from panodp_mjx.errors import ConfigError, InputError
 
 SMALL = dict(sensor={"width": 16, "height": 16, "max_candidates": 16},  # fast ray casting; panorama 24 x 64

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 
 from panodp_mjx.studies import episode
-from panodp_mjx import layouts
+from panodp_mjx.sim import layouts
 from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig
 from panodp_mjx.controllers.goal import GoalController
 

@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 import yaml
 
-from panodp_mjx import checkpoint, inference, panorama, policy as P, training
-from panodp_mjx import policy_controller
+from panodp_mjx.learn import training
+from panodp_mjx.policy import checkpoint, inference, network as P
+from panodp_mjx.sim import panorama
+from panodp_mjx.policy import controller as policy_controller
 from panodp_mjx.config import EvalConfig, PanoramaConfig, SensorConfig, to_dict
-from panodp_mjx.world import Obstacle, build_world
+from panodp_mjx.sim.world import Obstacle, build_world
 from panodp_mjx.studies import episode
 from panodp_mjx.learn import summarize, trainer
 

@@ -6,10 +6,12 @@ import shutil
 
 import pytest
 
-from panodp_mjx import checkpoint, cli, mjcf_input, mjcf_io
+from panodp_mjx import cli, mjcf_input
+from panodp_mjx.policy import checkpoint
+from panodp_mjx.sim import mjcf_io
 from panodp_mjx.controllers import make
 from panodp_mjx.errors import ConfigError, FileFormatError, SceneError
-from panodp_mjx.policy_controller import shipped_policy_dir
+from panodp_mjx.policy.controller import shipped_policy_dir
 
 ROCK = '<mujoco><worldbody><geom name="rock" type="sphere" size="0.5" pos="0 0 2"/></worldbody></mujoco>'
 

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from panodp_mjx import cli, jsonio, mjcf_io, scene
+from panodp_mjx import cli, jsonio
+from panodp_mjx.sim import mjcf_io, scene
 from panodp_mjx.config import MAX_AGENTS, EvalConfig, PanoramaConfig, SceneConfig, from_dict
 from panodp_mjx.errors import ConfigError, SceneError
 from panodp_mjx.learn import trainer

@@ -83,7 +83,8 @@ sys.argv = ["panodp", *sys.argv[2:]]
 try:
     rc = entry.load()()
 finally:
-    from panodp_mjx import policy_controller, resources
+    from panodp_mjx import resources
+    from panodp_mjx.policy import controller as policy_controller
     mods = {n: getattr(m, "__file__", None) for n, m in list(sys.modules.items())}
     print("CHILD" + json.dumps({
         "dist": str(dist._path), "entry": entry.value, "assets": resources.assets_dir(),
@@ -112,7 +113,8 @@ def test_pyproject_installs_only_panodp_mjx_and_its_data():
 
 
 def test_package_data_resolves_in_the_checkout():
-    from panodp_mjx import policy_controller, resources
+    from panodp_mjx import resources
+    from panodp_mjx.policy import controller as policy_controller
     from panodp_mjx.learn import trainer
     assert os.path.isfile(os.path.join(resources.assets_dir(), "policies", "panodp", "params.msgpack"))
     assert os.path.isfile(os.path.join(resources.assets_dir(), "quadrotor.xml"))
@@ -161,7 +163,8 @@ def test_wheel_holds_only_the_package_and_its_data(installed_wheel):
     assert {n.split("/")[0] for n in names} == {"panodp_mjx", "panodp_mjx-0.1.0.dist-info"}
     for need in ("panodp_mjx/assets/policies/panodp/params.msgpack", "panodp_mjx/assets/policies/dpd/meta.json",
                  "panodp_mjx/assets/quadrotor.xml", "panodp_mjx/configs/tiny.yaml", "panodp_mjx/configs/panodp.yaml",
-                 "panodp_mjx/studies/stress.py", "panodp_mjx/learn/trainer.py"):
+                 "panodp_mjx/studies/stress.py", "panodp_mjx/learn/trainer.py",
+                 "panodp_mjx/sim/env.py", "panodp_mjx/policy/network.py", "panodp_mjx/learn/training.py"):
         assert need in names, f"the wheel lacks {need}"
 
 

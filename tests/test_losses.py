@@ -1,11 +1,11 @@
-"""The six loss terms of Eq. (loss) and the Table-I diagnostics (panodp_mjx/losses.py), on hand-made inputs."""
+"""The six loss terms of Eq. (loss) and the Table-I diagnostics (panodp_mjx/learn/losses.py), on hand-made inputs."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from panodp_mjx import losses as L
+from panodp_mjx.learn import losses as L
 from panodp_mjx.errors import ConfigError
 
 

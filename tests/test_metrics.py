@@ -1,4 +1,4 @@
-"""Tests of clearance geometry and episode metrics (panodp_mjx.metrics) on hand-built scenes and trajectories."""
+"""Tests of clearance geometry and episode metrics (panodp_mjx.sim.metrics) on hand-built scenes and trajectories."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import metrics
-from panodp_mjx.world import Obstacle, build_world
+from panodp_mjx.sim import metrics
+from panodp_mjx.sim.world import Obstacle, build_world
 
 
 def _quat(axis, angle):

@@ -4,8 +4,8 @@ import jax
 from mujoco import mjx
 from mujoco.mjx._src import scan
 
-import panodp_mjx.dynamics  # noqa: F401  (installs the cache)
-from panodp_mjx import mjx_trace, scene
+import panodp_mjx.sim.dynamics  # noqa: F401  (installs the cache)
+from panodp_mjx.sim import mjx_trace, scene
 from panodp_mjx.config import SceneConfig
 
 

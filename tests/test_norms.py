@@ -1,10 +1,10 @@
-"""panodp_mjx/norms.py: the shared safe norm and norm clip."""
+"""panodp_mjx/sim/norms.py: the shared safe norm and norm clip."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from panodp_mjx.norms import clip_norm, safe_norm
+from panodp_mjx.sim.norms import clip_norm, safe_norm
 
 
 def test_safe_norm_is_the_norm_with_a_zero_gradient_at_zero():

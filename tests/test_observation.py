@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from panodp_mjx import observation as ob
+from panodp_mjx.sim import observation as ob
 
 G = 9.81
 

@@ -14,9 +14,10 @@ ort = pytest.importorskip("onnxruntime", reason="onnxruntime not installed (pip 
 onnx = pytest.importorskip("onnx", reason="onnx not installed (pip install 'panodp-mjx[export]')")
 
 import panodp_mjx  # noqa: E402
-from panodp_mjx import checkpoint, cli, onnx_export, policy  # noqa: E402
+from panodp_mjx import cli  # noqa: E402
+from panodp_mjx.policy import checkpoint, network as policy, onnx_export  # noqa: E402
 from panodp_mjx.config import PanoramaConfig, SensorConfig, forward_sensor, to_dict  # noqa: E402
-from panodp_mjx.policy_controller import shipped_policy_dir  # noqa: E402
+from panodp_mjx.policy.controller import shipped_policy_dir  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STEPS = 10
@@ -107,7 +108,7 @@ def test_unknown_layers_are_refused():
     import dataclasses
     pol = panodp_mjx.load_policy(shipped_policy_dir("panodp"))
     extra = dict(pol.params, new_layer={"kernel": np.zeros((2, 2), np.float32)})
-    with pytest.raises(panodp_mjx.errors.PanoDPError, match="policy.py changed without"):
+    with pytest.raises(panodp_mjx.errors.PanoDPError, match="policy/network.py changed without"):
         onnx_export.build_model(dataclasses.replace(pol, params=extra))
 
 

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from panodp_mjx import cameras, panorama
+from panodp_mjx.sim import cameras, panorama
 from panodp_mjx.config import PanoramaConfig, SensorConfig, forward_sensor, replace
 
 SENSOR = SensorConfig()

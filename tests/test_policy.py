@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from panodp_mjx import policy as P
+from panodp_mjx.policy import network as P
 from panodp_mjx.config import PanoramaConfig, from_dict, to_dict
 from panodp_mjx.errors import ConfigError
 

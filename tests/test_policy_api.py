@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 import panodp_mjx
-from panodp_mjx import checkpoint, panorama, policy
+from panodp_mjx.policy import checkpoint, network as policy
+from panodp_mjx.sim import panorama
 from panodp_mjx.errors import ConfigError, FileFormatError, InputError
-from panodp_mjx.policy_controller import shipped_policy_dir
+from panodp_mjx.policy.controller import shipped_policy_dir
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from panodp_mjx import policy, policy_controller
+from panodp_mjx.policy import controller as policy_controller, network as policy
 from panodp_mjx.errors import ConfigError, RunDirError
 from panodp_mjx.learn import ppo, tb_log, trainer
 

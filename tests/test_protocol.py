@@ -7,7 +7,8 @@ import os
 import pytest
 
 from panodp_mjx.studies import protocol as proto_lib, stress
-from panodp_mjx import cli, scene
+from panodp_mjx import cli
+from panodp_mjx.sim import scene
 from panodp_mjx.cli import build_parser
 from panodp_mjx.config import ConfigError, DynamicsConfig, EvalConfig, SceneConfig
 
@@ -102,6 +103,6 @@ def test_eval_table_prints_success_with_arrival():
     lines = text.split("\n")
     assert "SR+arr %" in lines[0]
     assert lines[2].split()[5] == "45.0" and lines[3].split()[5] == "nan"
-    from panodp_mjx import metrics
+    from panodp_mjx.sim import metrics
     assert "arrival_safe" in metrics.METRIC_KEYS  # one list, used by episode.evaluate and stress
     assert episode.METRIC_KEYS is stress.METRIC_KEYS is metrics.METRIC_KEYS

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import raycast
-from panodp_mjx.cameras import camera_dirs_b
+from panodp_mjx.sim import raycast
+from panodp_mjx.sim.cameras import camera_dirs_b
 from panodp_mjx.config import SensorConfig
 from panodp_mjx.errors import SceneError
-from panodp_mjx.world import GROUP_VISUAL, Obstacle, build_world, info_from_model
+from panodp_mjx.sim.world import GROUP_VISUAL, Obstacle, build_world, info_from_model
 
 TOL_M = 1e-4  # agreement with mj_ray (m)
 FP_TOL_M = 1e-5  # float32 rounding between two compilations of the same computation (m)

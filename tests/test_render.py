@@ -151,7 +151,7 @@ def test_small_render_decodes_back(tmp_path):
 
 def test_saved_trajectory_round_trip_and_mismatch(tmp_path):
     from panodp_mjx.studies import episode
-    from panodp_mjx import layouts
+    from panodp_mjx.sim import layouts
     from panodp_mjx.config import EvalConfig, SceneConfig
     from panodp_mjx.controllers import make
     world = layouts.make_scene(SceneConfig(n_agents=3, density=0.3, seed=0))

@@ -5,7 +5,8 @@ import os
 import numpy as np
 import pytest
 
-from panodp_mjx import checkpoint, cli
+from panodp_mjx import cli
+from panodp_mjx.policy import checkpoint
 from panodp_mjx.errors import ConfigError, RunDirError
 from panodp_mjx.learn import trainer
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from panodp_mjx import layouts, mjcf_io, scene, train_worlds
+from panodp_mjx.sim import layouts, mjcf_io, scene, train_worlds
 from panodp_mjx.config import EvalConfig, SceneConfig
 from panodp_mjx.errors import ConfigError, SceneError
-from panodp_mjx.world import info_from_model
+from panodp_mjx.sim.world import info_from_model
 
 # Generated coordinates are rounded to 6 significant digits (mjcf_io.quantize_for_xml): geometric identities hold
 # to QUANT_TOL_M in metres for arenas of tens of metres.
@@ -333,7 +333,7 @@ def test_apply_train_world_batches_into_mjx_step(template):
 
 def test_the_example_obstacles_file_loads():
     """assets/example_obstacles.xml, used by docs/SCENES.md's command, is valid MJCF (no '--' inside comments)."""
-    from panodp_mjx import mjcf_io
+    from panodp_mjx.sim import mjcf_io
     path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets", "example_obstacles.xml")
     obs = mjcf_io.load_obstacles_xml(path)
     assert len(obs) >= 5 and {o.type for o in obs} >= {"capsule", "box"}

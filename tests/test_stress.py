@@ -137,7 +137,7 @@ def _obstacle_arrays(world):
 
 
 def test_same_seed_same_map_for_every_method():
-    from panodp_mjx import scene
+    from panodp_mjx.sim import scene
     a = _obstacle_arrays(scene.circle_swap(SceneConfig(n_agents=64, density=1.0, seed=1)))
     b = _obstacle_arrays(scene.circle_swap(SceneConfig(n_agents=64, density=1.0, seed=1)))
     for x, y in zip(a, b):
@@ -348,7 +348,7 @@ def test_veer_right_left_vertical_and_not_head_on():
 
 def test_single_drone_layouts_split_worlds():
     import jax
-    from panodp_mjx import train_worlds
+    from panodp_mjx.sim import train_worlds
     t = train_worlds.train_template(n_drones=8, max_obstacles=6)
     cfg = SceneConfig(layout="train", train_group_size=(8, 8))
     tw = train_worlds.sample_train_worlds(jax.random.PRNGKey(0), t.info, 3, cfg)

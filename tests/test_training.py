@@ -10,7 +10,8 @@ import jax
 import numpy as np
 import pytest
 
-from panodp_mjx import checkpoint, policy, training
+from panodp_mjx.learn import training
+from panodp_mjx.policy import checkpoint, network as policy
 from panodp_mjx.errors import ConfigError, FileFormatError, RunDirError
 from panodp_mjx.learn import trainer
 
@@ -35,7 +36,7 @@ def _held_out_loss(tr, params):
 KILL_AT = 13
 _KILLED = textwrap.dedent("""
     import dataclasses, os, signal, sys
-    from panodp_mjx import training
+    from panodp_mjx.learn import training
     from panodp_mjx.learn import trainer
     tc = trainer.load_config("tiny")
     tr = training.make_trainer(tc)
@@ -177,7 +178,7 @@ def test_new_run_into_an_old_runs_folder_is_refused_and_overwrite_moves_it_aside
 
 
 def test_exported_policy_round_trip(tiny_run):
-    from panodp_mjx import policy_controller
+    from panodp_mjx.policy import controller as policy_controller
     tc, run_dir, _, _, tr = tiny_run
     ctrl = policy_controller.load(os.path.join(run_dir, "policy"))
     ts = checkpoint.restore_train_state(checkpoint.list_checkpoints(run_dir)[-1], tr.init_state())
@@ -257,7 +258,7 @@ _TWO_DEVICE = textwrap.dedent("""
     import jax, numpy as np
     jax.config.update("jax_disable_most_optimizations", True)  # compile time dominates; both runs use the flag
     from panodp_mjx.learn import trainer
-    from panodp_mjx import training
+    from panodp_mjx.learn import training
     tc = trainer.load_config("tiny", {"batch_drones": 16, "horizon": 4})
     out = {}
     for k in (1, 2):
@@ -320,7 +321,7 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
     the same training budget and schedule (issue #3: same budget for both)."""
     import json
     from panodp_mjx.controllers import make
-    from panodp_mjx.policy_controller import ASSETS
+    from panodp_mjx.policy.controller import ASSETS
     for pair in ("", "h100_524"):
         metas = {}
         for v in ("panodp", "dpd"):

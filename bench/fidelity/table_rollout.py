@@ -1,7 +1,7 @@
 """Dumps the per-step quantities of training rollouts of an exported policy (CPU) for the Table-I definitions.
 
 python bench/fidelity/table_rollout.py POLICY_DIR OUT.npz [--worlds W] [--seed S]
-Same training worlds and rollout as panodp_mjx.training (no gradient); writes accel_w, vel_w, pos z, goal z,
+Same training worlds and rollout as panodp_mjx.learn.training (no gradient); writes accel_w, vel_w, pos z, goal z,
 start z, dist_drone, dist_obj, active (T, B, ...) arrays.
 """
 import argparse
@@ -13,7 +13,9 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from panodp_mjx import checkpoint, policy, policy_controller, train_worlds, training
+from panodp_mjx.learn import training
+from panodp_mjx.policy import checkpoint, controller as policy_controller, network as policy
+from panodp_mjx.sim import train_worlds
 from panodp_mjx.config import from_dict
 
 

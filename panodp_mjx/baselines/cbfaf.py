@@ -24,7 +24,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.baselines import common as C
 from panodp_mjx.controllers.base import Observation
-from panodp_mjx.norms import clip_norm
+from panodp_mjx.sim.norms import clip_norm
 
 
 def _field(p, goal, v_max):

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.config import DynamicsConfig, EvalConfig
 from panodp_mjx.controllers.base import Observation, ObstacleState, goal_velocity_w
-from panodp_mjx.norms import clip_norm
+from panodp_mjx.sim.norms import clip_norm
 
 _DYN = DynamicsConfig()
 A_MAX = float(_DYN.max_accel_mps2)  # 8.0 m/s^2: the env clips |a_cmd| to this

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 from panodp_mjx.baselines import common as C
 from panodp_mjx.controllers.base import Observation, goal_velocity_w
-from panodp_mjx.norms import clip_norm
+from panodp_mjx.sim.norms import clip_norm
 
 RVO_EPS = 1e-5  # RVO_EPSILON of RVO2-3D
 _TINY = 1e-12

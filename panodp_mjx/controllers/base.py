@@ -121,7 +121,7 @@ def make(name: str, **kwargs) -> Controller:
 
 def _load_all() -> None:
     import importlib
-    for mod in ("panodp_mjx.controllers.goal", "panodp_mjx.baselines", "panodp_mjx.policy_controller"):
+    for mod in ("panodp_mjx.controllers.goal", "panodp_mjx.baselines", "panodp_mjx.policy.controller"):
         try:
             importlib.import_module(mod)
         except ModuleNotFoundError as e:
@@ -131,5 +131,5 @@ def _load_all() -> None:
 
 def goal_velocity_w(obs: Observation) -> jax.Array:
     """Speed-clamped goal-directed velocity command (N, 3), world frame."""
-    from panodp_mjx.observation import goal_command_w
+    from panodp_mjx.sim.observation import goal_command_w
     return goal_command_w(obs.pos_w, obs.goal_w, obs.v_max)

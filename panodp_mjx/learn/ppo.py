@@ -35,7 +35,9 @@ import jax.numpy as jnp
 import numpy as np
 from flax import linen as nn
 
-from panodp_mjx import checkpoint, envs, jsonio, policy, resources
+from panodp_mjx import jsonio, resources
+from panodp_mjx.learn import envs
+from panodp_mjx.policy import checkpoint, network as policy
 from panodp_mjx.config import _check, from_dict, load_yaml, to_dict
 from panodp_mjx.errors import ConfigError
 

@@ -4,8 +4,9 @@
 
 Each row: run name, final iteration, wall minutes, then the mean over the last `--last` logged points of the paper's
 Table-I columns (Loss, Succ., AR, Col., L_v, L_obj, Jerk, Snap, Acc., G.Aff., Speed) from RUN_DIR/log.jsonl, with the
-paper's definitions: Jerk = l_jrk, Snap = snap_dir, Acc. = l_acc, G.Aff. = g_aff_ref (panodp_mjx/losses.table_metrics).
-Logs written before 2026-12-16 have no snap_dir / g_aff_ref: those cells read nan.
+paper's definitions: Jerk = l_jrk, Snap = snap_dir, Acc. = l_acc, G.Aff. = g_aff_ref
+(panodp_mjx/learn/losses.table_metrics). Logs written before 2026-12-16 have no snap_dir / g_aff_ref: those cells read
+nan.
 """
 
 from __future__ import annotations

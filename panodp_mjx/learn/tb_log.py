@@ -19,7 +19,8 @@ import weakref
 import jax
 import numpy as np
 
-from panodp_mjx import env as env_lib, panorama, train_worlds, training
+from panodp_mjx.learn import training
+from panodp_mjx.sim import env as env_lib, panorama, train_worlds
 from panodp_mjx.errors import ConfigError
 
 IMAGE_EVERY = 250

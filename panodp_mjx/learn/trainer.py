@@ -1,4 +1,4 @@
-"""`panodp train`: the training loop around panodp_mjx.training (configs, checkpoints, logs, curves)."""
+"""`panodp train`: the training loop around panodp_mjx.learn.training (configs, checkpoints, logs, curves)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm.auto import tqdm
 
-from panodp_mjx import checkpoint, jsonio, policy, provenance, resources, training
+from panodp_mjx import jsonio, provenance, resources
+from panodp_mjx.learn import training
+from panodp_mjx.policy import checkpoint, network as policy
 from panodp_mjx.config import from_dict, load_yaml, merge_overrides, parse_overrides, to_dict
 from panodp_mjx.errors import ConfigError, FileFormatError, RunDirError
 from panodp_mjx.learn import tb_log

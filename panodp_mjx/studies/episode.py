@@ -16,15 +16,16 @@ import numpy as np
 from mujoco import mjx
 from tqdm.auto import tqdm
 
-from panodp_mjx import env as env_lib, jsonio, metrics, mjcf_input
+from panodp_mjx import jsonio, mjcf_input
+from panodp_mjx.sim import env as env_lib, metrics
 from panodp_mjx.config import (MAX_MAPS, DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig, _check,
                                _check_episode_s, _check_finite, _check_policy_option_fields, _check_scene_fields,
                                _is_int, random_speed_field)
 from panodp_mjx.controllers import Controller, make
-from panodp_mjx.metrics import METRIC_KEYS
+from panodp_mjx.sim.metrics import METRIC_KEYS
 from panodp_mjx.provenance import device_kind, today, versions
 from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES, get_protocol
-from panodp_mjx.world import World
+from panodp_mjx.sim.world import World
 
 EVAL_LAYOUTS = ("circle-swap", "bamboo")  # the generated layouts `panodp eval` runs
 
@@ -47,7 +48,7 @@ def ring_radius(world: World) -> float:
 
 def episode_steps(world: World, dyn: DynamicsConfig, ev: EvalConfig) -> int:
     """Episode length in control steps (scene.episode_length_s of the world's ring radius)."""
-    from panodp_mjx.scene import episode_length_s
+    from panodp_mjx.sim.scene import episode_length_s
     seconds = episode_length_s(max(ring_radius(world), 1.0), ev, dyn)
     return max(1, int(math.ceil(seconds * dyn.ctrl_hz)))
 
@@ -309,7 +310,7 @@ def evaluate(
 
     Returns {"maps": [per-map metrics], "mean": {...}, "std": {...}, "config": {...}}.
     """
-    from panodp_mjx import layouts
+    from panodp_mjx.sim import layouts
 
     cache = cache if cache is not None else RolloutCache()
     controller = cache.controller(controller_name, controller_kwargs)
@@ -321,7 +322,7 @@ def evaluate(
         worlds.append(world_fn(cfg) if world_fn else layouts.make_scene(cfg, dyn, obstacles_xml=obstacles_xml))
         gust = None
         if layout == "bamboo":  # the bamboo forest comes with its stochastic wind field (never seen in training)
-            from panodp_mjx import bamboo
+            from panodp_mjx.sim import bamboo
             gust = bamboo.make_gust(cfg, seed + m)
         gusts.append(gust)
     seeds = [seed + m for m in range(maps)]

@@ -48,8 +48,9 @@ def training_margin_range(method: str, controller_kwargs: dict | None = None) ->
     the TrainConfig default); None for a method that does not read the margin input."""
     if method not in jsonio.LEARNED_METHODS:
         return None
-    from panodp_mjx import checkpoint, resources
-    from panodp_mjx.training import TrainConfig
+    from panodp_mjx import resources
+    from panodp_mjx.policy import checkpoint
+    from panodp_mjx.learn.training import TrainConfig
     try:
         meta = checkpoint.read_meta(resources.policy_dir(method, (controller_kwargs or {}).get("checkpoint")))
         lo, hi = meta.get("train_config", {}).get("margin_range") or TrainConfig().margin_range

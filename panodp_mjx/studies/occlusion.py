@@ -280,7 +280,7 @@ def sample_layouts(seed: int, cfg: OcclusionSize, template_info):
     straight-line prediction.
     """
     import jax
-    from panodp_mjx import train_worlds
+    from panodp_mjx.sim import train_worlds
     key = jax.random.PRNGKey(seed)
     tw = train_worlds.sample_train_worlds(key, template_info, cfg.n_worlds, cfg.scene, cfg.dyn.max_speed_mps)
     return mirror_y(tw, jax.random.bernoulli(jax.random.fold_in(key, 1), 0.5, (cfg.n_worlds,)))
@@ -289,7 +289,7 @@ def sample_layouts(seed: int, cfg: OcclusionSize, template_info):
 def single_drone_layouts(tw):
     """Every active drone of W multi-drone layouts as its own 1-slot world (same obstacles and group speed)."""
     import jax.numpy as jnp
-    from panodp_mjx.train_worlds import TrainWorlds
+    from panodp_mjx.sim.train_worlds import TrainWorlds
     W, n = tw.active.shape
     keep = np.nonzero(np.asarray(tw.active).reshape(-1))[0]
     per_world = lambda x: jnp.repeat(x, n, axis=0)[keep]
@@ -303,7 +303,7 @@ def single_drone_layouts(tw):
 def make_batch_runner(controller, template, cfg: OcclusionSize, failed_cams: tuple, record: bool):
     """A jitted f(base_mx, tws (B worlds), keys (B,)) -> per-world results (violated, arrived, active[, traj])."""
     import jax
-    from panodp_mjx import env as env_lib, train_worlds
+    from panodp_mjx.sim import env as env_lib, train_worlds
     from panodp_mjx.studies.episode import controller_sensor, controller_views
     pano = getattr(controller, "pano", None)
     kw = {"pano": pano} if pano is not None else {}
@@ -329,7 +329,7 @@ def run_condition(controller, mode: str, failed_cams: tuple, cfg: OcclusionSize,
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
-    from panodp_mjx import train_worlds
+    from panodp_mjx.sim import train_worlds
     multi_t = train_worlds.train_template(n_drones=cfg.drones_per_world, max_obstacles=cfg.max_obstacles,
                                           dyn=cfg.dyn, drone_radius=cfg.scene.drone_radius_m)
     template = multi_t if mode == "multi" else train_worlds.train_template(

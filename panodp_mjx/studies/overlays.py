@@ -18,11 +18,11 @@ import numpy as np
 from mujoco import mjx
 from PIL import Image, ImageDraw, ImageFont
 
-from panodp_mjx import dynamics, panorama, raycast, sensing
+from panodp_mjx.sim import dynamics, panorama, raycast, sensing
 from panodp_mjx.config import DynamicsConfig, PanoramaConfig, SensorConfig
 from panodp_mjx.studies.render_camera import CameraPose
 from panodp_mjx.studies.replay import STATE_RGBA, Trajectory, mocap_positions
-from panodp_mjx.world import WorldInfo
+from panodp_mjx.sim.world import WorldInfo
 
 MARK_RGB = (235, 20, 20)  # collided-drone X
 MARK_MIN_HALF_PX = 4.0  # the X's half size (pixels): at least this, else MARK_HALF_PER_PX x the frame's shorter

@@ -40,7 +40,7 @@ from panodp_mjx.studies.overlays import PanoramaProbe, compose, depth_tile, over
 from panodp_mjx.studies.render_camera import auto_drone_scale, chase_camera, chase_yaws, overhead_camera
 from panodp_mjx.studies.render_model import RenderScene
 from panodp_mjx.studies.replay import Trajectory
-from panodp_mjx.world import World
+from panodp_mjx.sim.world import World
 
 VIEWS = ("overhead", "chase")
 RENDER_LAYOUTS = ("circle-swap", "bamboo")
@@ -317,7 +317,8 @@ def run(cfg: RenderConfig) -> int:
     """`panodp render`: simulates (or loads) the episode of `cfg`, then writes its video / picture / trajectory."""
     import time
     from panodp_mjx.studies.episode import controller_sensor
-    from panodp_mjx import layouts, mjcf_input, mjcf_io
+    from panodp_mjx import mjcf_input
+    from panodp_mjx.sim import layouts, mjcf_io
     from panodp_mjx.controllers import make
 
     video = cfg.video
@@ -331,7 +332,7 @@ def run(cfg: RenderConfig) -> int:
         world = layouts.make_scene(scfg, dyn, obstacles_xml=mjcf_input.allow_outside(cfg.obstacles,
                                                                                     cfg.allow_outside_includes))
         if cfg.layout == "bamboo":
-            from panodp_mjx import bamboo
+            from panodp_mjx.sim import bamboo
             gust = bamboo.make_gust(scfg, cfg.seed)
     kwargs = cfg.controller_kwargs()
     controller = make(cfg.controller, **kwargs)

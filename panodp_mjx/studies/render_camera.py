@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from panodp_mjx.studies.replay import Trajectory
-from panodp_mjx.world import WorldInfo
+from panodp_mjx.sim.world import WorldInfo
 
 MIN_DRONE_PX = 16.0  # auto drone scale: a drone is drawn at least this many pixels wide in the overhead view
 MAX_AUTO_SCALE = 6.0

@@ -15,11 +15,11 @@ from panodp_mjx.studies.gl import GL_HELP  # first: picks MUJOCO_GL before mujoc
 import mujoco
 import numpy as np
 
-from panodp_mjx import quadrotor
+from panodp_mjx.sim import quadrotor
 from panodp_mjx.errors import RenderError
 from panodp_mjx.studies.render_camera import CameraPose
 from panodp_mjx.studies.replay import STATE_RGBA, mocap_positions
-from panodp_mjx.world import WorldInfo, drone_name
+from panodp_mjx.sim.world import WorldInfo, drone_name
 
 GOAL_GROUP = 3  # goal markers (render model only): translucent discs on the floor below every goal
 GOAL_MARK_Z_M = 0.02

@@ -19,10 +19,10 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from panodp_mjx import observation
+from panodp_mjx.sim import observation
 from panodp_mjx.config import DynamicsConfig, EvalConfig
 from panodp_mjx.errors import RenderError
-from panodp_mjx.world import World, WorldInfo
+from panodp_mjx.sim.world import World, WorldInfo
 
 STATE_FLYING, STATE_ARRIVED, STATE_COLLIDED = 0, 1, 2
 # Colour (RGBA, 0-1) every view draws a drone of each state in: flying blue, arrived green, collided red.
@@ -145,7 +145,7 @@ def simulate(world: World, controller, seed: int, dyn: DynamicsConfig, ev: EvalC
 def save_trajectory(path: str, res, meta: dict) -> str:
     """Writes an episode's recorded StepInfo arrays, metrics and `meta` (the scene arguments) to an .npz."""
     import json
-    from panodp_mjx import env as env_lib
+    from panodp_mjx.sim import env as env_lib
     arrays = {f"step_{f.name}": np.asarray(getattr(res.trajectory, f.name))
               for f in dataclasses.fields(env_lib.StepInfo)}
     os.makedirs(os.path.dirname(os.path.abspath(path)) or ".", exist_ok=True)
@@ -160,7 +160,7 @@ def load_trajectory(path: str, world: World, meta: dict):
     Raises:
       RenderError: missing, truncated or foreign file, or one recorded with other scene arguments.
     """
-    from panodp_mjx import env as env_lib
+    from panodp_mjx.sim import env as env_lib
     if not os.path.isfile(path):
         raise RenderError(f"--trajectory {path}: no such file")
     try:
@@ -183,7 +183,7 @@ def load_trajectory(path: str, world: World, meta: dict):
 def _trajectory_result(path, z, names, world: World, meta: dict):
     import json
     from panodp_mjx.studies.episode import EpisodeResult
-    from panodp_mjx import env as env_lib
+    from panodp_mjx.sim import env as env_lib
     saved = json.loads(str(z["meta"]))
     differs = {k: (saved.get(k), v) for k, v in meta.items() if saved.get(k) != v}
     if differs:

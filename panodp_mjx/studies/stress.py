@@ -60,7 +60,7 @@ from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES, Protoc
 from panodp_mjx import jsonio
 from panodp_mjx.config import DynamicsConfig, EvalConfig, _check, _check_episode_s, _check_finite, _is_int
 from panodp_mjx.controllers.base import CONTROLLER_NAMES
-from panodp_mjx.metrics import METRIC_KEYS
+from panodp_mjx.sim.metrics import METRIC_KEYS
 from panodp_mjx.provenance import device_kind, now, today, versions
 
 PAPER_METHODS = ("panodp", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "dpd")

@@ -7,7 +7,7 @@ huggingface_hub, equinox and netron, so it is not a dependency. Because the grap
 network, `export` refuses weights whose layer names it does not know and, where onnxruntime is installed, runs
 the graph against the JAX policy over several recurrent steps before writing the file.
 
-Graph interface (batch B dynamic; yaw frame, see panodp_mjx.inference):
+Graph interface (batch B dynamic; yaw frame, see panodp_mjx.policy.inference):
   inputs   panorama (B, 1, h, w) float32 preprocessed depth, state (B, 10) float32, carry (B, hidden) float32
   outputs  action (B, 6) = [accel_yaw (3) m/s^2, vel_est_yaw (3) m/s], carry_next (B, hidden)
 Metadata (`custom_metadata_map`): `preprocess` (JSON: clamp range, beta, gamma, pool and the raw depth size, so a
@@ -95,7 +95,7 @@ class _Graph:
 def _expect_keys(tree: dict, keys, where: str) -> None:
     if set(tree) != set(keys):
         raise PanoDPError(f"ONNX export: weights under {where} are {sorted(tree)}, the ONNX writer knows "
-                          f"{sorted(keys)}: policy.py changed without panodp_mjx/onnx_export.py")
+                          f"{sorted(keys)}: policy/network.py changed without panodp_mjx/policy/onnx_export.py")
 
 
 def _encoder(g: _Graph, cfg, params: dict, image: str) -> str:
@@ -207,7 +207,7 @@ def export(checkpoint_dir: str, out: str, check: bool = True) -> tuple[str, floa
     """
     onnx = _need_onnx()
     path = check_writable(out)
-    from panodp_mjx.inference import load_policy
+    from panodp_mjx.policy.inference import load_policy
     pol = load_policy(checkpoint_dir)
     model = build_model(pol)
     err = None

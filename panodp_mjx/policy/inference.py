@@ -22,7 +22,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from panodp_mjx import checkpoint, panorama, policy, policy_controller
+from panodp_mjx.policy import checkpoint, controller as policy_controller, network as policy
+from panodp_mjx.sim import panorama
 from panodp_mjx.config import PanoramaConfig, SensorConfig
 from panodp_mjx.errors import ConfigError, InputError
 

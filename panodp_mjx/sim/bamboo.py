@@ -35,11 +35,11 @@ import os
 import jax.numpy as jnp
 import numpy as np
 
-from panodp_mjx import mjcf_io, scene as scene_lib
-from panodp_mjx import wind as wind_lib
+from panodp_mjx.sim import mjcf_io, scene as scene_lib
+from panodp_mjx.sim import wind as wind_lib
 from panodp_mjx.config import DynamicsConfig, SceneConfig
 from panodp_mjx.errors import SceneError
-from panodp_mjx.world import Obstacle, World, build_world
+from panodp_mjx.sim.world import Obstacle, World, build_world
 
 STALK_RGBA_LO = np.array([0.35, 0.50, 0.18, 1.0])  # stalk colours are drawn between these two (rendering only)
 STALK_RGBA_HI = np.array([0.62, 0.68, 0.30, 1.0])

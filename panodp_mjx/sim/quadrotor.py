@@ -12,7 +12,7 @@ neither physics nor sensing. Body frame (docs/ARCHITECTURE.md): x forward (the h
 * the hub and arms are the "shell" (`shell_names`): the renderer recolours them by drone state.
 
 Everything fits inside the proxy sphere at scale 1 (the rotor tips reach 0.92 r). `standalone_spec` builds a tiny
-model showing one quadrotor on a mocap body (assets/quadrotor.xml is written by ``python -m panodp_mjx.quadrotor``).
+model showing one quadrotor on a mocap body (assets/quadrotor.xml is written by ``python -m panodp_mjx.sim.quadrotor``).
 """
 
 from __future__ import annotations
@@ -129,9 +129,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--no-frusta", action="store_true", help="leave out the camera marks")
     a = p.parse_args(argv)
     xml = standalone_spec(a.radius, frusta=not a.no_frusta).to_xml()
-    header = ("<!-- Quadrotor visual model of panodp_mjx/quadrotor.py (geom group 2, contype = conaffinity = 0,\n"
+    header = ("<!-- Quadrotor visual model of panodp_mjx/sim/quadrotor.py (geom group 2, contype = conaffinity = 0,\n"
               "     zero mass), on a mocap body with its collision-proxy sphere (group 1). Regenerate with\n"
-              "     `python -m panodp_mjx.quadrotor --out assets/quadrotor.xml`. -->\n")
+              "     `python -m panodp_mjx.sim.quadrotor --out assets/quadrotor.xml`. -->\n")
     with open(a.out, "w") as f:
         f.write(header + xml)
     print(f"wrote {a.out}")

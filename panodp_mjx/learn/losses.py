@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from panodp_mjx.errors import ConfigError
-from panodp_mjx.norms import safe_norm
+from panodp_mjx.sim.norms import safe_norm
 
 TERMS = ("v", "v_hat", "col", "obj", "acc", "jrk")
 

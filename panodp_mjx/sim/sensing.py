@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import jax
 
-from panodp_mjx import depth_kernel, raycast
+from panodp_mjx.sim import depth_kernel, raycast
 from panodp_mjx.config import SensorConfig
 
 

@@ -10,11 +10,12 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from panodp_mjx import dynamics, mjcf_input, observation, panorama, raycast, sensing
-from panodp_mjx.cameras import camera_dirs_b
+from panodp_mjx import mjcf_input
+from panodp_mjx.sim import dynamics, observation, panorama, raycast, sensing
+from panodp_mjx.sim.cameras import camera_dirs_b
 from panodp_mjx.config import DynamicsConfig, PanoramaConfig, SensorConfig
 from panodp_mjx.errors import SceneError
-from panodp_mjx.world import drone_name, scene_info
+from panodp_mjx.sim.world import drone_name, scene_info
 
 
 def load_scene(path: str) -> mujoco.MjModel:

@@ -20,7 +20,7 @@ import numpy as np
 
 from panodp_mjx import mjcf_input
 from panodp_mjx.errors import SceneError
-from panodp_mjx.world import GEOM_TYPES, Obstacle, World, scene_info
+from panodp_mjx.sim.world import GEOM_TYPES, Obstacle, World, scene_info
 
 # mujoco.MjSpec.to_xml writes numbers with this many significant digits.
 XML_SIGNIFICANT_DIGITS = 6

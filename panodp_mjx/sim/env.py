@@ -15,10 +15,10 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
-from panodp_mjx import dynamics, metrics, observation, panorama, raycast, sensing
+from panodp_mjx.sim import dynamics, metrics, observation, panorama, raycast, sensing
 from panodp_mjx.config import DynamicsConfig, EvalConfig, PanoramaConfig, SensorConfig
 from panodp_mjx.controllers.base import Controller, Observation, ObstacleState
-from panodp_mjx.world import World, WorldInfo
+from panodp_mjx.sim.world import World, WorldInfo
 
 
 @struct.dataclass
@@ -78,7 +78,7 @@ class Env:
       views: the policy image is the pooled camera views stacked along rows (concat_mlp,
         `panorama.views_input`) instead of the stitched panorama.
       gust: optional spatio-temporal wind field with a method `velocity(t, pos_w (N, 3)) -> (N, 3)` (m/s),
-        added to the per-episode constant wind (e.g. panodp_mjx.wind for the bamboo forest).
+        added to the per-episode constant wind (e.g. panodp_mjx.sim.wind for the bamboo forest).
     """
 
     info: WorldInfo

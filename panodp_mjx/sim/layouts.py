@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import os
 
-from panodp_mjx import bamboo, scene
+from panodp_mjx.sim import bamboo, scene
 from panodp_mjx.config import DynamicsConfig, SceneConfig
 from panodp_mjx.errors import SceneError
-from panodp_mjx.world import World
+from panodp_mjx.sim.world import World
 
 # name -> builder(cfg, dyn, obstacles_xml, drone_visual)
 SCENE_LAYOUTS = {"circle-swap": scene.circle_swap, "bamboo": bamboo.bamboo_forest}

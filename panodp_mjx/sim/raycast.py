@@ -39,10 +39,10 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from panodp_mjx.cameras import camera_dirs_b
+from panodp_mjx.sim.cameras import camera_dirs_b
 from panodp_mjx.config import SensorConfig
 from panodp_mjx.errors import SceneError
-from panodp_mjx.world import WorldInfo
+from panodp_mjx.sim.world import WorldInfo
 
 GeomType = mujoco.mjtGeom
 MINVAL = mujoco.mjMINVAL  # MuJoCo's "zero" for divisions and discriminants

@@ -167,7 +167,7 @@ def build_world(
         body.add_geom(name=f"{nm}_proxy", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[drone_radius, 0, 0],
                       material="drone_mat", group=GROUP_DRONE, mass=dyn.mass_kg, contype=0, conaffinity=0)
         if drone_visual:
-            from panodp_mjx import quadrotor  # optional visual model (rendering only)
+            from panodp_mjx.sim import quadrotor  # optional visual model (rendering only)
             quadrotor.add_visual(body, drone_radius)
         for a in AXES:
             act = spec.add_actuator(name=f"{nm}_a{a}", target=f"{nm}_{a}")

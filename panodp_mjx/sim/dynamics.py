@@ -14,10 +14,10 @@ import jax.numpy as jnp
 from flax import struct
 from mujoco import mjx
 
-from panodp_mjx import mjx_trace
+from panodp_mjx.sim import mjx_trace
 from panodp_mjx.config import DynamicsConfig
-from panodp_mjx.norms import clip_norm
-from panodp_mjx.world import WorldInfo
+from panodp_mjx.sim.norms import clip_norm
+from panodp_mjx.sim.world import WorldInfo
 
 mjx_trace.install()  # every mjx.step / kinematics of the project is traced through this module
 

@@ -35,8 +35,8 @@ import mujoco
 import numpy as np
 from flax import struct
 
-from panodp_mjx.norms import safe_norm
-from panodp_mjx.world import WorldInfo
+from panodp_mjx.sim.norms import safe_norm
+from panodp_mjx.sim.world import WorldInfo
 
 FAR = 1.0e6  # distance (m) reported when there is nothing to collide with (no obstacle, no other drone)
 ELLIPSOID_NEWTON_STEPS = 10

@@ -22,10 +22,12 @@ from jax.ad_checkpoint import checkpoint_name
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 from mujoco import mjx
 
-from panodp_mjx import dynamics, env as env_lib, losses, metrics, observation, policy, train_worlds
+from panodp_mjx.learn import losses
+from panodp_mjx.policy import network as policy
+from panodp_mjx.sim import dynamics, env as env_lib, metrics, observation, train_worlds
 from panodp_mjx.config import (DynamicsConfig, PanoramaConfig, SceneConfig, SensorConfig, _check)
-from panodp_mjx.losses import LossConfig
-from panodp_mjx.norms import safe_norm
+from panodp_mjx.learn.losses import LossConfig
+from panodp_mjx.sim.norms import safe_norm
 
 
 REMAT_MODES = ("step", "policy")  # TrainConfig.remat

@@ -37,8 +37,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.experimental import pallas as pl
 
-from panodp_mjx import raycast
-from panodp_mjx.cameras import camera_dirs_b
+from panodp_mjx.sim import raycast
+from panodp_mjx.sim.cameras import camera_dirs_b
 from panodp_mjx.config import SensorConfig
 
 ROW = 16  # floats per geom / drone table row (a power of two)

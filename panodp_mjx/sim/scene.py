@@ -28,8 +28,8 @@ import numpy as np
 
 from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig
 from panodp_mjx.errors import SceneError
-from panodp_mjx.mjcf_io import load_obstacles_xml, quantize_for_xml, quantize_obstacle
-from panodp_mjx.world import GEOM_TYPES, Obstacle, World, build_world
+from panodp_mjx.sim.mjcf_io import load_obstacles_xml, quantize_for_xml, quantize_obstacle
+from panodp_mjx.sim.world import GEOM_TYPES, Obstacle, World, build_world
 
 # Arena centre (world frame, m): the ring, the crossing disc and the scene rotation are centred here.
 ARENA_CENTER_W = (0.0, 0.0)

@@ -8,7 +8,9 @@ from typing import Any
 
 import jax
 
-from panodp_mjx import checkpoint, observation, policy, resources
+from panodp_mjx import resources
+from panodp_mjx.policy import checkpoint, network as policy
+from panodp_mjx.sim import observation
 from panodp_mjx.config import PanoramaConfig, SensorConfig, from_dict
 from panodp_mjx.controllers.base import Observation, register
 from panodp_mjx.errors import ConfigError, FileFormatError

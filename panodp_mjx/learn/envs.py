@@ -34,11 +34,13 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
-from panodp_mjx import dynamics, env as env_lib, layouts, losses, observation, policy, scene, train_worlds, training
+from panodp_mjx.learn import losses, training
+from panodp_mjx.policy import network as policy
+from panodp_mjx.sim import dynamics, env as env_lib, layouts, observation, scene, train_worlds
 from panodp_mjx.config import (DynamicsConfig, EvalConfig, PanoramaConfig, SceneConfig, SensorConfig, _check,
                                from_dict, to_dict)
 from panodp_mjx.errors import ConfigError, InputError
-from panodp_mjx.losses import LossConfig
+from panodp_mjx.learn.losses import LossConfig
 
 ENV_NAMES = ("circle_swap", "train_worlds")
 

@@ -18,8 +18,8 @@ import numpy as np
 
 from panodp_mjx.config import DynamicsConfig, SceneConfig
 from panodp_mjx.errors import SceneError
-from panodp_mjx.scene import ALTITUDE_MARGIN_M, ARENA_CENTER_W
-from panodp_mjx.world import Obstacle, World, WorldInfo, build_world
+from panodp_mjx.sim.scene import ALTITUDE_MARGIN_M, ARENA_CENTER_W
+from panodp_mjx.sim.world import Obstacle, World, WorldInfo, build_world
 
 TRAIN_N_DRONES = 8
 TRAIN_MAX_OBSTACLES = 64
