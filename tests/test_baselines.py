@@ -271,7 +271,7 @@ def test_degenerate_sizes_one_drone_no_obstacles():
 
 
 def test_frozen_defaults_and_tuned_variants():
-    """Issue #17 item 4: `<name>` = literature / default set, `<name>_tuned` = the settings chosen on reported maps."""
+    """Frozen baselines: `<name>` = literature / default set, `<name>_tuned` = the settings chosen on reported maps."""
     from panodp_mjx.baselines import PLANNER_NAMES, TUNED, TUNED_NAMES, base_name
     from panodp_mjx.config import EvalConfig
     assert set(TUNED) == set(BASELINES) and TUNED_NAMES == tuple(f"{n}_tuned" for n in BASELINES)

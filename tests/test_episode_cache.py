@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 
 from panodp_mjx.studies import episode
 from panodp_mjx.sim import layouts
@@ -55,6 +56,7 @@ def test_different_obstacle_counts_do_not_share_a_compile():
         episode.env_fingerprint(episode.env_lib.Env.create(b, DYN))
 
 
+@pytest.mark.slow  # the batched and the sequential rollout of three maps: end to end
 def test_batched_maps_equal_sequential_maps_including_early_stop():
     # Speed 3 m/s on a 15 m ring: drones arrive or collide well before the automatic episode length, and the two
     # maps stop in different chunks; the batched run must reproduce each map's sequential result and step count.

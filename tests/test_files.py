@@ -1,4 +1,4 @@
-"""User files (issue 19): MJCF inputs stay in their folder and must be MJCF; policies run only under their own
+"""User files: MJCF inputs stay in their folder and must be MJCF; policies run only under their own
 variant; broken policy files and scenes give one-line errors naming the file."""
 
 import os

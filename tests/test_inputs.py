@@ -1,4 +1,4 @@
-"""Bad inputs are refused by name before any work (issue 19): numbers, YAML types, strict JSON."""
+"""Bad inputs are refused by name before any work: numbers, YAML types, strict JSON."""
 
 import json
 import math

@@ -1,4 +1,4 @@
-"""Reproducible installs (issue 19): requirements.lock pins every dependency inside pyproject.toml's ranges, the GPU
+"""Reproducible installs: requirements.lock pins every dependency inside pyproject.toml's ranges, the GPU
 wheel list pins the same versions, and results record the versions they were made with. The front door: the wheel
 holds only panodp_mjx with its data and runs `panodp eval` / `panodp train` from another folder without the
 checkout (built and installed offline; the two runs are toy-sized, about a minute each)."""

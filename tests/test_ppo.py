@@ -76,6 +76,7 @@ def test_tiny_ppo_run_logs_metrics_and_writes_a_trained_policy(tiny):
     assert len(scalars["loss/v"]) == len(rows)
 
 
+@pytest.mark.slow  # builds and initialises the whole PPO network pair
 def test_actor_layout_and_critic_shapes():
     """Per-drone policy = PanoPolicy of the env's drones; flat [means (3N), scales (3N)]; one value per world."""
     pc = ppo.load_config("ppo_tiny")

@@ -466,7 +466,7 @@ def test_an_interrupted_cpu_run_keeps_its_finished_maps(tmp_path, monkeypatch):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Issue #17: tuned reference rows, planner digests, success with arrival in the LaTeX, panel (d)
+# Tuned reference rows, planner digests, success with arrival in the LaTeX, panel (d)
 
 
 def _run_file(out, method, cfg, row, sig_extra=None):
@@ -538,6 +538,7 @@ def test_dynamic_panel_is_extra_and_selectable():
     assert stress._signature(moving, 1, 0, ev, dyn)["dynamic_fraction"] == 0.25
 
 
+@pytest.mark.slow  # a moving-obstacle cell run, written and resumed: end to end
 def test_dynamic_obstacle_cell_runs_and_resumes(tmp_path):
     """A cell with moving obstacles (its obstacles move in the env: test_env.py)."""
     cfg = stress.RunConfig(8, 1.0, None, 0.5)

@@ -318,7 +318,7 @@ def test_non_finite_step_is_skipped_and_counted(tiny_run):
 
 def test_shipped_policy_pairs_load_and_have_equal_budgets():
     """Both shipped pairs (default CPU pair, H100 pair) load as controllers, and within a pair the two variants had
-    the same training budget and schedule (issue #3: same budget for both)."""
+    the same training budget and schedule (the same budget for both)."""
     import json
     from panodp_mjx.controllers import make
     from panodp_mjx.policy.controller import ASSETS

@@ -6,7 +6,7 @@ cited paper's exact law or a documented reconstruction. Importing this package r
 dcbf, ramft, cbfaf, hilcbf, dwa, apf and orca with `panodp_mjx.controllers.base.register`, and `<name>_tuned`
 for each of them.
 
-Frozen baselines (issue #17 item 4): `<name>` is the planner with its literature / default parameters (the
+Frozen baselines (docs/BASELINES.md): `<name>` is the planner with its literature / default parameters (the
 dataclass defaults; each value and its source in docs/BASELINES.md "Frozen baselines"). Where the value used before
 was chosen by looking at a reported map (scene seeds 0, 1, 2), it is kept in TUNED and `<name>_tuned` builds the
 planner with it: an extra reference row, never ranked. Keyword arguments override either set.

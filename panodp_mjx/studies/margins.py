@@ -1,4 +1,4 @@
-"""Margin table (issue #17 item 5): the stress metrics of given methods at several violation margins.
+"""Margin table: the stress metrics of given methods at several violation margins.
 
     panodp bench stress --margins 0,0.1,0.2 [--methods panodp,dpd,dcbf,dwa] [--configs N256_rho1_vrand] \
         [--protocol paper] [--maps 3] [--out DIR]
@@ -32,7 +32,7 @@ from panodp_mjx.studies import stress, tables
 from panodp_mjx.studies.protocol import Protocol, get_protocol
 
 DEFAULT_MARGINS = (0.0, 0.1, 0.2)
-MARGIN_METHODS = ("panodp", "dpd", "dcbf", "dwa")  # issue #17: PanoDP, DPD†, D-CBF and DWA
+MARGIN_METHODS = ("panodp", "dpd", "dcbf", "dwa")  # PanoDP, DPD†, D-CBF and DWA
 DEFAULT_CONFIG = stress.RunConfig(256, 1.0)  # (a) N = 256 = (b) rho_obs = 1: the cell shared by two panels
 QUICK_CONFIG = stress.RunConfig(64, 1.0)
 METRICS = tables.METRICS + (tables.ARRIVAL_SAFE,)

@@ -115,7 +115,7 @@ DYNAMIC_FRACTIONS = (0.25, 0.5)
 
 
 def dynamic_panel(n_agents: int = 256, quick: bool = False) -> tuple[str, tables.Panel, list[RunConfig]]:
-    """Panel (d), beyond the paper (issue #17 item 6): moving obstacles, dynamic_fraction in DYNAMIC_FRACTIONS at
+    """Panel (d), beyond the paper (its stated limitation): moving obstacles, dynamic_fraction in DYNAMIC_FRACTIONS at
     N = 256, rho_obs = 1, v ~ U[0.75, 3.25] m/s. The moving spheres follow scene.py's sinusoidal mocap motion with
     random amplitude, frequency and phase (peak speed up to ~3.8 m/s; docs/STRESS-BENCHMARK.md "Dynamic
     obstacles"); the map itself is that of (a) N = 256 for the same seed. `quick`: N = 64, 0.25 only."""
