@@ -271,6 +271,12 @@ def test_bad_study_options_are_refused_by_field_before_any_work(argv, message, m
     assert not (tmp_path / "o").exists()
 
 
+def test_tables_only_without_run_files_says_so(tmp_path, capsys):
+    assert cli.main(["bench", "stress", "--tables-only", "--quiet", "--out", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert "StressConfig.tables_only: " in err and "holds no run files to make tables from" in err, err
+
+
 def test_occlusion_flags_map_onto_the_config_and_its_size():
     cfg = cli.occlusion_config(_parse("bench", "occlusion", "--quick"))
     assert cfg == occlusion.OcclusionConfig(quick=True) and cfg.size() == occlusion.QUICK_SIZE

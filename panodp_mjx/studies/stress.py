@@ -59,6 +59,7 @@ from panodp_mjx.studies import paper_table, tables
 from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES, Protocol, get_protocol
 from panodp_mjx import jsonio
 from panodp_mjx.config import DynamicsConfig, EvalConfig, _check, _check_episode_s, _check_finite, _is_int
+from panodp_mjx.errors import ConfigError
 from panodp_mjx.controllers.base import CONTROLLER_NAMES
 from panodp_mjx.sim.metrics import METRIC_KEYS
 from panodp_mjx.provenance import device_kind, now, today, versions
@@ -674,6 +675,10 @@ def run(cfg: StressConfig) -> int:
     ev = protocol.eval_config(episode_s=cfg.episode_length_s)
     kwargs = checkpoint_kwargs(cfg)
     if cfg.tables_only:
+        runs_dir = os.path.join(out, "runs")
+        if not os.path.isdir(runs_dir) or not any(f.endswith(".json") for f in os.listdir(runs_dir)):
+            raise ConfigError(f"StressConfig.tables_only: {runs_dir} holds no run files to make tables from; run the "
+                              "sweep first (without --tables-only) or give the folder that has them (--out DIR)")
         md, tex = write_tables(out, panels, methods,
                                _read_json(os.path.join(out, f"stress_summary{file_suffix(panels)}.json")),
                                title=cfg.title, controller_kwargs=kwargs, protocol=protocol.name)
