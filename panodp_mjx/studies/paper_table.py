@@ -9,7 +9,6 @@ written by every stress sweep (`paper_comparison.md`) read them from here.
 
 from __future__ import annotations
 
-import math
 from typing import Mapping, Sequence
 
 from panodp_mjx.studies import tables
@@ -53,7 +52,7 @@ PAPER_STRESS: dict[str, dict[str, tuple[float, float, float]]] = {
                      "cbfaf": (51.8, 2.25, 15.5), "hilcbf": (49.7, 2.56, 15.4), "dwa": (60.4, 1.85, 7.2),
                      "apf": (25.5, 3.50, 3.8), "dpd": (44.5, 2.80, 10.6)},
 }
-PAPER_METRICS = ("sr", "cr", "mfct")  # the order of each tuple above; SR in %, our run files hold a fraction
+PAPER_METRICS = tuple(m.key for m in tables.METRICS)  # ("sr", "cr", "mfct"): the order of each tuple above
 
 
 def paper_cell(config_key: str, method: str) -> dict[str, float] | None:
@@ -64,14 +63,9 @@ def paper_cell(config_key: str, method: str) -> dict[str, float] | None:
 
 
 def our_cell(result: Mapping | None) -> dict[str, float | None]:
-    """{"sr": %, "cr", "mfct"} of one run file's means (SR scaled to %), None where missing or not finite."""
-    mean = (result or {}).get("mean", {})
-    out = {}
-    for key in PAPER_METRICS:
-        v = mean.get(key)
-        ok = isinstance(v, (int, float)) and math.isfinite(v)
-        out[key] = (100.0 * v if key == "sr" else float(v)) if ok else None
-    return out
+    """{"sr": %, "cr", "mfct"} of one run file's means, scaled as the tables show them (`tables.cell`), None where
+    missing or not finite."""
+    return {m.key: tables.cell(result, m)[0] for m in tables.METRICS}
 
 
 def row_differences(results: Mapping[str, Mapping], method: str, config_keys: Sequence[str]) -> dict[str, float | None]:
@@ -90,7 +84,7 @@ def row_differences(results: Mapping[str, Mapping], method: str, config_keys: Se
 
 
 def _fmt(v: float | None, decimals: int) -> str:
-    return "–" if v is None else f"{v:.{decimals}f}"
+    return "–" if v is None else tables._fmt(v, decimals)
 
 
 def render_comparison_markdown(results: Mapping[str, Mapping[str, Mapping]], methods: Sequence[str],
