@@ -70,7 +70,8 @@ task_render() {
 }
 
 # stress: the stress sweep (panodp_mjx/studies/stress.py), one process per method in parallel on one GPU, resumed from
-# eval/results/stress (copied in first), results -> $OUT/stress.
+# eval/results/stress_paper_cpu (PROTOCOL=paper, the default) or eval/results/stress (PROTOCOL=v1), copied in first;
+# results -> $OUT/stress.
 #   T=500 [RENDER=1] [GPU_POLICIES=1] [METHODS=dcbf,apf,...] [CONFIGS=N512_rho1_vrand,...] bash bench/gpu.sh stress
 # T: time box per process, s (default 480). RENDER=1 runs the `render` task first. GPU_POLICIES=1 evaluates the
 # policies the `train` task left in runs/paper/{panodp,dpd} on this warm machine (bench/gpu_setup.sh).
@@ -79,20 +80,22 @@ task_render() {
 # a second call with the same SWEEP_DIR resumes it, and sweep_wall.txt there gets one line per call (sum = wall).
 task_stress() {
   local D=${SWEEP_DIR:-$O/stress} M=${METHODS:-panodp,dpd,dcbf,ramft,cbfaf,hilcbf,dwa,apf,orca,goal} t0 n k
+  local P=${PROTOCOL:-paper} base=eval/results/stress_paper_cpu
+  [ $P = v1 ] && base=eval/results/stress
   mkdir -p $O/stress
-  if [ ! -d $D/runs ]; then mkdir -p $D; [ "${FRESH:-0}" = 1 ] || cp -r eval/results/stress/. $D/ 2>/dev/null; fi
+  if [ ! -d $D/runs ]; then mkdir -p $D; [ "${FRESH:-0}" = 1 ] || cp -r $base/. $D/ 2>/dev/null; fi
   [ "${RENDER:-0}" = 1 ] && task_render
   t0=$(date +%s); ls $D/runs/*.json 2>/dev/null | wc -l > $O/stress_runs_before.txt
   n=$(echo $M | tr ',' '\n' | wc -l)
   for k in $(seq 0 $((n - 1))); do
-    timeout -s INT ${T:-480} python3 -m panodp_mjx.cli bench stress --out $D --methods $M --shard $k/$n --quiet \
+    timeout -s INT ${T:-480} python3 -m panodp_mjx.cli bench stress --protocol $P --out $D --methods $M --shard $k/$n --quiet \
       ${CONFIGS:+--configs $CONFIGS} > $O/stress_shard$k.log 2>&1 &
   done
   wait
   echo "sweep wall $(( $(date +%s) - t0 )) s for methods $M, ${CONFIGS:-all} configs," \
     "$(cat $O/stress_runs_before.txt) run files before, $(ls $D/runs/*.json | wc -l) after" \
     "($(nvidia-smi --query-gpu=name --format=csv,noheader), $(date -u +%F))" | tee -a $D/sweep_wall.txt
-  python3 -m panodp_mjx.cli bench stress --out $D --methods $M --tables-only 2>&1 | grep -v -i warp | tail -3
+  python3 -m panodp_mjx.cli bench stress --protocol $P --out $D --methods $M --tables-only 2>&1 | grep -v -i warp | tail -3
   [ "$D" = "$O/stress" ] || cp -r $D/. $O/stress/
   grep -h "SR\|FAILED" $O/stress_shard*.log | grep -v -i warp | tail -40
 }

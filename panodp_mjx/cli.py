@@ -412,7 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="drone speed m/s, or 'rand' = U[0.75, 3.25] per drone (default rand)")
     s.add_argument("--maps", type=_positive_int("--maps", MAX_MAPS), default=S, help="number of maps (default 3)")
     s.add_argument("--episode-s", type=_number("--episode-s", float, 0.0, MAX_EPISODE_S, lo_open=True), default=S,
-                   help="episode length (s); default: the protocol's, 1.6 * 2R / v_min for v1")
+                   help="episode length (s); default: the protocol's (paper: min(2 * 2R / v, 80 s))")
     _add_policy_args(s, default=S)
     s.add_argument("--json", default=S, help="write results JSON here")
     s.add_argument("--quiet", action="store_true", default=S, help="no progress bar")

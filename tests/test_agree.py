@@ -23,7 +23,7 @@ def test_compare_differences_spread_and_missing(tmp_path):
     _run(a, "goal", "N64_rho1_vrand", [0.00, 0.10, 0.20])   # spread 8.2 pp
     _run(b, "goal", "N64_rho1_vrand", [0.05, 0.10, 0.15])   # same mean -> within
     _run(a, "goal", "N128_rho1_vrand", [0.5, 0.5, 0.5])     # only in A
-    cells, missing = agree.compare(str(a), str(b), "sr")
+    cells, missing = agree.compare(str(a), str(b), "sr", protocol="v1")  # hand-made files: no signature = v1
     by = {(c.method, c.config): c for c in cells}
     assert set(by) == {("dcbf", "N64_rho1_vrand"), ("goal", "N64_rho1_vrand")}
     d = by["dcbf", "N64_rho1_vrand"]
@@ -38,7 +38,7 @@ def test_compare_differences_spread_and_missing(tmp_path):
     assert "| dcbf | 1 | 5.00 | +5.00 | 5.00 (N64_rho1_vrand) | 0 / 1 |" in md
     assert "goal__N128_rho1_vrand" in md
     # CR is compared unscaled
-    cr_cells, _ = agree.compare(str(a), str(b), "cr")
+    cr_cells, _ = agree.compare(str(a), str(b), "cr", protocol="v1")
     assert all(c.diff == pytest.approx(0.0) for c in cr_cells)
 
 
@@ -50,7 +50,9 @@ def test_cli_errors_and_json(tmp_path, capsys):
     assert "no runs/ folder" in capsys.readouterr().err
     assert agree.main([str(a), str(b), "--metric", "xx"]) == 2
     assert "choose from" in capsys.readouterr().err
-    assert agree.main([str(a), str(b), "--json"]) == 0
+    assert agree.main([str(a), str(b), "--json"]) == 1  # the default protocol (paper): no cell
+    assert "no cell of protocol paper" in capsys.readouterr().err
+    assert agree.main([str(a), str(b), "--json", "--protocol", "v1"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["all"]["mean_diff"] == pytest.approx(-10.0)
 
@@ -65,6 +67,6 @@ def test_cells_of_other_planner_parameters_are_not_compared(tmp_path):
     r = json.loads(f.read_text())
     r["signature"] = {"planner": "0123456789ab"}
     f.write_text(json.dumps(r))
-    cells, missing = agree.compare(str(a), str(b), "sr")
+    cells, missing = agree.compare(str(a), str(b), "sr", protocol="v1")
     assert [c.method for c in cells] == ["goal"] and missing["other_params"] == ["dcbf__N64_rho1_vrand"]
     assert "other weights or planner parameters" in agree.render_markdown(cells, missing, str(a), str(b), "sr")

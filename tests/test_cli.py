@@ -79,10 +79,10 @@ def test_eval_through_config_and_set_equals_eval_through_flags(tmp_path, capsys)
     by_config = _header_and_result(capsys.readouterr().out, tmp_path / "config.json")
     assert by_config == by_flags
     header, result = by_flags
-    assert header == ("protocol=v1 controller=goal layout=circle-swap N=4 rho=1.0 speed=1.5 maps=1 seed=2 "
+    assert header == ("protocol=paper controller=goal layout=circle-swap N=4 rho=1.0 speed=1.5 maps=1 seed=2 "
                       f"device={result['config']['device']}")
     expected = {k: EVAL_VALUES[k] for k in ("controller", "agents", "density", "speed", "maps", "seed")}
-    assert {k: result["config"][k] for k in expected} == expected and result["config"]["protocol"] == "v1"
+    assert {k: result["config"][k] for k in expected} == expected and result["config"]["protocol"] == "paper"
     assert result["maps"][0]["episode_s"] == pytest.approx(1.0)
 
 
@@ -91,12 +91,12 @@ def test_eval_config_defaults_and_flags_over_set_over_file(tmp_path):
     default = EvalRun(controller="goal")
     assert _config("eval", "--controller", "goal") == default
     assert (default.agents, default.maps, default.speed, default.episode_s) == (64, 3, None, None)
-    assert default.protocol == "v1" and not default.quiet and default.json is None
+    assert default.protocol == "paper" and not default.quiet and default.json is None
     path = tmp_path / "eval.yaml"
-    path.write_text("controller: dpd\nmaps: 5\nspeed: 2\nprotocol: paper\n")
+    path.write_text("controller: dpd\nmaps: 5\nspeed: 2\nprotocol: v1\n")
     cfg = _config("eval", "--config", str(path), "--set", "maps=4", "--set", "agents=8", "--agents", "16",
                   "--speed", "rand")
-    assert (cfg.controller, cfg.maps, cfg.agents, cfg.speed, cfg.protocol) == ("dpd", 4, 16, None, "paper")
+    assert (cfg.controller, cfg.maps, cfg.agents, cfg.speed, cfg.protocol) == ("dpd", 4, 16, None, "v1")
 
 
 @pytest.mark.parametrize("word", ["rand", "random"])

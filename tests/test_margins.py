@@ -63,15 +63,15 @@ def test_toy_margin_table(tmp_path):
                             log=lambda _: None)
     assert sorted(s["ran"]) == ["m0.2/dcbf__N8_rho0.5_vrand", "m0.2/goal__N8_rho0.5_vrand",
                                 "m0/dcbf__N8_rho0.5_vrand", "m0/goal__N8_rho0.5_vrand"]
-    assert "no_such_method" in s["skipped"] and not s["failed"] and s["protocol"] == "v1"
+    assert "no_such_method" in s["skipped"] and not s["failed"] and s["protocol"] == "paper"
     for mg in (0.0, 0.2):
         r = stress._read_json(os.path.join(margins.margin_dir(out, mg), "runs", "dcbf__N8_rho0.5_vrand.json"))
         assert r["signature"]["margin_m"] == mg and r["signature"]["planner"] == stress.planner_digest("dcbf")
-        assert r["protocol"] == "v1" and set(r["mean"]) >= {"sr", "cr", "mfct", "arrival_safe"}
+        assert r["protocol"] == "paper" and set(r["mean"]) >= {"sr", "cr", "mfct", "arrival_safe"}
     md, tex = (open(p).read() for p in s["tables"])
-    assert "protocol `v1`" in md and "margin 0 m SR (%) ↑" in md and "margin 0.2 m SR+arr (%) ↑" in md
+    assert "protocol `paper`" in md and "margin 0 m SR (%) ↑" in md and "margin 0.2 m SR+arr (%) ↑" in md
     assert "| D-CBF |" in md and "Goal, no avoidance (ref.)" in md and "no_such_method" in md
-    assert r"\begin{tabular}{l|cccc|cccc}" in tex and "protocol v1" in tex
+    assert r"\begin{tabular}{l|cccc|cccc}" in tex and "protocol paper" in tex
     # a second call loads everything
     s2 = margins.run_margins(["goal", "dcbf"], [cfg], (0.0, 0.2), out, maps=1, episode_s=0.5, log=lambda _: None)
     assert s2["ran"] == [] and len(s2["already_done"]) == 4

@@ -167,7 +167,7 @@ def test_quick_sweep_writes_and_resumes(tmp_path):
         r = runs[m]
         assert set(r["mean"]) >= {"sr", "cr", "mfct", "arrival_safe"} and len(r["maps"]) == 1
         assert 0.0 <= r["mean"]["arrival_safe"] <= min(r["mean"]["sr"], r["mean"]["arrival"]) + 1e-9
-        assert r["protocol"] == "v1" and r["signature"]["protocol"] == "v1"
+        assert r["protocol"] == "paper" and r["signature"]["protocol"] == "paper"
         assert r["wall_s"] > 0 and r["episode_wall_s"] > 0 and r["device"]
     assert runs["goal"]["maps"][0]["seed"] == runs["apf"]["maps"][0]["seed"] == 0  # same map for both
     md = open(os.path.join(out, "stress_table.md")).read()
@@ -175,7 +175,7 @@ def test_quick_sweep_writes_and_resumes(tmp_path):
     assert "APF-CPP" in md and "Goal" in md and "no_such_method" in md and r"\begin{tabular}" in tex
     assert "**" in md and r"\textbf" in tex
     cmp = open(os.path.join(out, "paper_comparison.md")).read()
-    assert "protocol `v1`" in cmp and "| APF-CPP |" in cmp and "Mean |ours − paper| per row" in cmp
+    assert "protocol `paper`" in cmp and "| APF-CPP |" in cmp and "Mean |ours − paper| per row" in cmp
     # second call: nothing recomputed
     s2 = stress.run_sweep(panels, methods, out, maps=1, ev=ev, progress=False, log=logs.append)
     assert s2["ran"] == [] and sorted(s2["already_done"]) == sorted(s1["ran"])
@@ -223,10 +223,10 @@ def test_stress_flags_map_onto_the_config_as_the_old_options_did():
     # the quick defaults the old `stress_main` applied: one map, 15 s episodes, the quick panels and folder
     assert (cfg.n_maps, cfg.episode_length_s, cfg.method_names) == (1, stress.QUICK_EPISODE_S, ("goal",))
     assert [c.key for c in stress.unique_configs(cfg.panel_set())] == ["N64_rho1_vrand", "N64_rho2_vrand", "N64_rho1_v3"]
-    assert cfg.out_dir == os.path.join("eval/results", "stress_quick")
+    assert cfg.out_dir == os.path.join("eval/results", "stress_paper_quick")
     full = cli.stress_config(_parse("bench", "stress"))
     assert full == stress.StressConfig() and (full.n_maps, full.episode_length_s) == (3, None)
-    assert full.method_names == stress.ALL_METHODS and full.out_dir == os.path.join("eval/results", "stress")
+    assert full.method_names == stress.ALL_METHODS and full.out_dir == os.path.join("eval/results", "stress_paper")
     argv = ["--out", "D", "--methods", "dcbf,apf", "--maps", "2", "--seed", "5", "--episode-s", "60", "--shard",
             "1/4", "--configs", "N64_rho1_vrand", "--protocol", "paper", "--panodp-checkpoint", "runs/x/policy",
             "--episode-progress", "--tables-only", "--quiet"]
@@ -395,7 +395,7 @@ def test_tables_leave_out_runs_of_another_policy(tmp_path):
     row = {"sr": 0.5, "cr": 0.1, "mfct": 3.0, "arrival": 0.5, "speed": 1.0, "wall_s": 1.0}
 
     def run_file(method, digest):
-        sig = {"policy": digest} if digest else {}
+        sig = {"protocol": "paper", **({"policy": digest} if digest else {})}
         stress._write_json({"method": method, "signature": sig, "maps": [row], "mean": row,
                             "std": {k: 0.0 for k in row}, "episode_wall_s": 1.0, "device": "cpu", "date": "d"},
                            os.path.join(tmp_path, "runs", stress.run_name(method, cfg) + ".json"))
@@ -476,7 +476,7 @@ def test_an_interrupted_cpu_run_keeps_its_finished_maps(tmp_path, monkeypatch):
 
 
 def _run_file(out, method, cfg, row, sig_extra=None):
-    sig = {"agents": cfg.n_agents, "protocol": "v1", **(sig_extra or {})}
+    sig = {"agents": cfg.n_agents, "protocol": "paper", **(sig_extra or {})}
     stress._write_json({"method": method, "signature": sig, "maps": [row], "mean": row, "std": {k: 0.0 for k in row},
                         "episode_wall_s": 1.0, "device": "cpu", "date": "d"},
                        os.path.join(out, "runs", stress.run_name(method, cfg) + ".json"))

@@ -4,9 +4,10 @@ Typical use: the same sweep run on two devices (CPU and GPU reduce float32 sums 
 hundreds of drones amplifies that into different trajectories), or before / after a code change that should not
 move the numbers:
 
-    python -m panodp_mjx.studies.agree eval/results/stress eval/results/stress_h200 [--metric sr] [--out FILE.md] [--json]
+    python -m panodp_mjx.studies.agree eval/results/stress eval/results/stress_h200 --protocol v1 [--metric sr] [--out FILE.md] [--json]
 
-Only cells (method x configuration) present in both directories are compared; the learned methods' run files count
+Only cells (method x configuration) of one protocol (`--protocol`, default the stress sweep's default) present in
+both directories are compared; the learned methods' run files count
 only when made with the current policy (as in the tables, `panodp_mjx.studies.stress.load_results`). For each cell: the two means
 over maps, their difference (B - A), and whether |difference| is within the larger of the two map-to-map spreads
 (population std over maps), i.e. whether the device / change moves a cell less than choosing another map does.
@@ -23,6 +24,7 @@ import sys
 import numpy as np
 
 from panodp_mjx.studies import stress
+from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, PROTOCOL_NAMES
 
 METRICS = {"sr": ("SR", 100.0, "pp"), "arrival": ("arrival", 100.0, "pp"), "cr": ("CR", 1.0, "/s"),
            "mfct": ("MFCT", 1.0, "s"), "speed": ("speed", 1.0, "m/s")}
@@ -45,7 +47,8 @@ class Cell:
         return abs(self.diff) <= self.spread + 1e-9
 
 
-def compare(dir_a: str, dir_b: str, metric: str = "sr", methods=None, panels=None) -> tuple[list[Cell], dict]:
+def compare(dir_a: str, dir_b: str, metric: str = "sr", methods=None, panels=None,
+            protocol: str = DEFAULT_PROTOCOL) -> tuple[list[Cell], dict]:
     """(cells present in both, {"only_a": [...], "only_b": [...], "other_params": [...]}: run names present in one
     directory only, and cells whose two files were made with other weights or planner parameters (their
     signatures' `policy` / `planner` digests differ), which are not compared)."""
@@ -56,8 +59,8 @@ def compare(dir_a: str, dir_b: str, metric: str = "sr", methods=None, panels=Non
             raise ValueError(f"{d}: no runs/ folder (not a `panodp bench stress` result directory)")
     methods = list(methods or stress.ALL_METHODS)
     cfgs = stress.unique_configs(panels or stress.paper_panels())
-    ra, _ = stress.load_results(dir_a, methods, cfgs, current_only=False)
-    rb, _ = stress.load_results(dir_b, methods, cfgs, current_only=False)
+    ra, _ = stress.load_results(dir_a, methods, cfgs, protocol=protocol, current_only=False)
+    rb, _ = stress.load_results(dir_b, methods, cfgs, protocol=protocol, current_only=False)
     scale = METRICS[metric][1]
     cells, only_a, only_b, other = [], [], [], []
     params = lambda r: tuple((r.get("signature") or {}).get(k) for k in ("policy", "planner"))
@@ -116,16 +119,19 @@ def main(argv=None) -> int:
     p.add_argument("dir_a")
     p.add_argument("dir_b")
     p.add_argument("--metric", default="sr", help=f"one of {', '.join(METRICS)} (default sr)")
+    p.add_argument("--protocol", default=DEFAULT_PROTOCOL, choices=PROTOCOL_NAMES,
+                   help=f"compare the run files of this protocol (default {DEFAULT_PROTOCOL})")
     p.add_argument("--out", default=None, help="also write the Markdown table here")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of Markdown")
     a = p.parse_args(argv)
     try:
-        cells, missing = compare(a.dir_a, a.dir_b, a.metric)
+        cells, missing = compare(a.dir_a, a.dir_b, a.metric, protocol=a.protocol)
     except ValueError as e:
         print(f"python -m panodp_mjx.studies.agree: error: {e}", file=sys.stderr)
         return 2
     if not cells:
-        print(f"python -m panodp_mjx.studies.agree: no cell is present in both {a.dir_a} and {a.dir_b}", file=sys.stderr)
+        print(f"python -m panodp_mjx.studies.agree: no cell of protocol {a.protocol} is present in both {a.dir_a} "
+              f"and {a.dir_b}", file=sys.stderr)
         return 1
     md = render_markdown(cells, missing, a.dir_a, a.dir_b, a.metric)
     if a.out:

@@ -29,7 +29,7 @@ from panodp_mjx import jsonio
 from panodp_mjx.config import ConfigError, DynamicsConfig
 from panodp_mjx.provenance import device_kind, today, versions
 from panodp_mjx.studies import stress, tables
-from panodp_mjx.studies.protocol import Protocol, get_protocol
+from panodp_mjx.studies.protocol import DEFAULT_PROTOCOL, Protocol, get_protocol
 
 DEFAULT_MARGINS = (0.0, 0.1, 0.2)
 MARGIN_METHODS = ("panodp", "dpd", "dcbf", "dwa")  # PanoDP, DPD†, D-CBF and DWA
@@ -97,7 +97,7 @@ def run_margins(methods: Sequence[str], cfgs: Sequence[stress.RunConfig], margin
       methods: controller names (unavailable ones are skipped with the reason, as in the stress sweep).
       cfgs: configurations (stress.RunConfig). margins: violation margins (m).
       out_dir: the stress folder; runs go to out_dir/margins/m<m>/runs/, tables to out_dir/margins/.
-      maps, seed, episode_s, dyn: as the stress sweep. protocol: the base protocol (default v1).
+      maps, seed, episode_s, dyn: as the stress sweep. protocol: the base protocol (default DEFAULT_PROTOCOL).
       controller_kwargs: {method: kwargs for controllers.make} (e.g. a learned method's checkpoint).
     Returns:
       the summary (also margin_summary.json), with the table paths under "tables".
@@ -154,7 +154,7 @@ def load_margin_results(out_dir: str, methods: Sequence[str], cfg: stress.RunCon
 
 
 def write_margin_tables(out_dir: str, methods: Sequence[str], cfgs: Sequence[stress.RunConfig],
-                        margins: Sequence[float], protocol: str = "v1", controller_kwargs: dict | None = None,
+                        margins: Sequence[float], protocol: str = DEFAULT_PROTOCOL, controller_kwargs: dict | None = None,
                         summary: dict | None = None) -> tuple[str, str]:
     """Renders out_dir/margins/margin_table.md and .tex from the run files; returns their paths."""
     cols = tuple(tables.Column(margin_key(m), f"margin {m:g} m", rf"margin ${m:g}$\,m") for m in margins)

@@ -1,7 +1,7 @@
 """Stress-test protocols: the parameters the paper leaves unstated, as one named set (docs/STRESS-BENCHMARK.md).
 
-* `v1`: the benchmark as first built here (2 m clear discs, 0 m margin, 1.6 * 2R / v_min episodes, capped 250 s).
-* `paper`: the parameters inferred from the paper's own table (docs/STRESS-BENCHMARK.md "Paper protocol"): the
+* `v1`: the benchmark as first built here (the default until 2026-12-16; its tables are kept as history) (2 m clear discs, 0 m margin, 1.6 * 2R / v_min episodes, capped 250 s).
+* `paper` (the default): the parameters inferred from the paper's own table (docs/STRESS-BENCHMARK.md "Paper protocol"): the
   episode length min(80 s, 2 * 2R / v) with v = the fixed speed or the mean of U[0.75, 3.25] (CR x SR relation,
   panel (c) DWA / APF-CPP rows), a 0.1 m violation margin (inside the U(0.1, 0.3) training range of the learned
   policies' margin input), and hazards near the starts (smaller clear discs), fitted on development maps
@@ -20,7 +20,7 @@ import dataclasses
 from panodp_mjx.config import ConfigError, EvalConfig
 
 PROTOCOL_NAMES = ("v1", "paper")
-DEFAULT_PROTOCOL = "v1"  # `paper` missed the calibration targets (docs/STRESS-BENCHMARK.md "Calibration"); see there
+DEFAULT_PROTOCOL = "paper"  # its calibration misses are stated in docs/STRESS-BENCHMARK.md "Calibration"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -206,11 +206,11 @@ def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: Dynami
     """What must match for an existing run JSON to count as this run (`policy`: `policy_digest`, learned only;
     `planner`: `planner_digest`, privileged planners only).
 
-    `protocol` (default v1) enters by name and, for any protocol but v1, with all its parameters, so a run file
+    `protocol` (default DEFAULT_PROTOCOL) enters by name and, for any protocol but v1, with all its parameters, so a run file
     of one protocol never stands for another's cell. v1 files written before protocols existed carry no
     "protocol" key and still match v1 (`signature_matches`). The moving-obstacle fraction and a policy margin
     input other than the margin enter only when set, so the static cells keep their earlier signatures."""
-    protocol = protocol or get_protocol("v1")
+    protocol = protocol or get_protocol(None)
     sig = {"agents": cfg.n_agents, "density": cfg.density, "speed": cfg.speed, "maps": maps, "seed": seed,
            "episode_s": ev.episode_s, "time_factor": ev.time_factor, "max_episode_s": ev.max_episode_s,
            "margin_m": ev.margin_m, "max_speed_mps": list(dyn.max_speed_mps), "protocol": protocol.name}
@@ -271,12 +271,12 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
     Map m uses scene and episode seed `seed + m`. Finished maps are kept in runs/partial/ until the run JSON is
     written, so a crash or kill loses at most the maps in progress. The missing maps run as one vmapped batch
     (episode.run_episodes) on accelerators, one by one on the CPU (episode.evaluate's batch_maps default). `cache` (an episode.RolloutCache) shares the controller and compiled rollouts with the
-    other runs of this process. `protocol` (default v1): its scene fields go to every map; `ev` should come from
+    other runs of this process. `protocol` (default DEFAULT_PROTOCOL): its scene fields go to every map; `ev` should come from
     `protocol.eval_config` (the signature records both).
     """
     from panodp_mjx.studies import episode
     cache = cache if cache is not None else episode.RolloutCache()
-    protocol = protocol or get_protocol("v1")
+    protocol = protocol or get_protocol(None)
     sig = _signature(cfg, maps, seed, ev, dyn, policy_digest(method, controller_kwargs), protocol,
                      planner_digest(method, controller_kwargs))
     path = os.path.join(out_dir, "runs", run_name(method, cfg) + ".json")
@@ -335,7 +335,7 @@ def run_one(method: str, cfg: RunConfig, out_dir: str, maps: int = 3, seed: int 
 
 
 def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig],
-                 controller_kwargs: dict | None = None, protocol: str = "v1",
+                 controller_kwargs: dict | None = None, protocol: str = DEFAULT_PROTOCOL,
                  current_only: bool = True) -> tuple[dict, list[str]]:
     """({method: {config key: run JSON}} of every run file present, [names of the run files left out, with the
     reason]). A panodp / dpd file counts only if its signature's weight digest is that of the policy the method
@@ -370,7 +370,7 @@ def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]
 
 def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | None = None,
                  title: str = "Stress test (circle swap)", controller_kwargs: dict | None = None,
-                 protocol: str = "v1") -> tuple[str, str]:
+                 protocol: str = DEFAULT_PROTOCOL) -> tuple[str, str]:
     """Renders stress_table.md and stress_table.tex (stress_table_<panel ids>.* when the panels include (d),
     `file_suffix`) from the run files in out_dir; returns their paths.
 
@@ -458,13 +458,13 @@ def run_sweep(panels, methods: Sequence[str], out_dir: str, maps: int = 3, seed:
       shard: (k, n): run only runs k, k + n, k + 2n, ... of the run list (parallel processes / GPUs on one DIR;
         the tables are written from whatever is on disk).
       only: configuration keys (`RunConfig.key`, e.g. "N64_rho1_vrand") to run; None = all (StressConfig.configs).
-      protocol: the stress-test protocol (default v1; `ev` should be its `eval_config`).
+      protocol: the stress-test protocol (default DEFAULT_PROTOCOL; `ev` should be its `eval_config`).
     Returns:
       the summary dict (also written to stress_summary.json).
     """
     from tqdm.auto import tqdm
     from panodp_mjx.studies import episode
-    protocol = protocol or get_protocol("v1")
+    protocol = protocol or get_protocol(None)
     os.makedirs(out_dir, exist_ok=True)
     available, skipped = check_methods(methods, controller_kwargs)
     for m, why in skipped.items():
