@@ -226,6 +226,23 @@ def test_summary_row_is_the_tail_mean_of_the_log(tiny_run):
     table = summarize.markdown([run_dir], last=5).splitlines()
     assert len(table) == 3 and f"| {rows[-1]['iter']} |" in table[2]
     assert f"{m['succ']:.3f}" in table[2]
+    with_paper = summarize.markdown([run_dir], last=5, paper=True).splitlines()
+    assert len(with_paper) == 3 + len(summarize.PAPER_TABLE_I)
+    assert with_paper[4] == ("| PanoDP, paper | 50000 | — | 0.289 | 0.966 | 1.558 | 0.003 | 0.091 | 0.071 | 15.08 | 3.42 "
+                             "| 2.56 | 0.091 | 1.62 |")
+    assert all(len(v) == len(summarize.COLUMNS) for v in summarize.PAPER_TABLE_I.values())
+
+
+def test_summary_plot_and_bad_input(tiny_run, tmp_path, capsys):
+    from panodp_mjx.learn import summarize
+    _, run_dir, _, _, _ = tiny_run
+    png = tmp_path / "sub" / "curves.png"
+    assert summarize.main([run_dir, run_dir, "--plot", str(png), "--paper"]) == 0
+    assert png.stat().st_size > 10_000 and "PanoDP, paper" in capsys.readouterr().out
+    for argv, msg in (([str(tmp_path / "nope")], "no log.jsonl"), ([run_dir, "--last", "0"], "--last: must be >= 1")):
+        with pytest.raises(SystemExit):
+            summarize.main(argv)
+        assert msg in capsys.readouterr().err
 
 
 def test_config_validation_names_the_field(tmp_path):
