@@ -6,6 +6,10 @@ acceleration sequence (an AR(1) process, std ACC_STD_MPS2, clipped by the dynami
 error after T control steps (position, velocity) is what a training rollout of that length accumulates.
 
     python bench/bench_substeps.py [--drones 64 --horizon 165 --substeps 1,2,4 --ref 16] [--json out.json]
+
+A --substeps entry may carry physics options after a colon, '+'-joined: `explicit` (DynamicsConfig
+implicit_damping false: no eulerdamp factorisation), `sparse` / `dense` (DynamicsConfig jacobian), e.g.
+`--substeps 4,4:explicit,2:explicit,4:sparse`. The reference is always dense (auto), implicit damping.
 """
 
 from __future__ import annotations
@@ -58,11 +62,26 @@ def fly(dyn: DynamicsConfig, n: int, acc, wind, noise, lag, drag) -> tuple[np.nd
     return np.asarray(pos) - start, np.asarray(vel)
 
 
+OPTIONS = {"explicit": {"implicit_damping": False}, "sparse": {"jacobian": "sparse"}, "dense": {"jacobian": "dense"}}
+
+
+def variant(text: str) -> tuple[int, dict, str]:
+    """'4' or '4:explicit+sparse' -> (sub-steps, DynamicsConfig overrides, label)."""
+    steps, _, opts = text.partition(":")
+    over = {}
+    for o in filter(None, opts.split("+")):
+        if o not in OPTIONS:
+            raise argparse.ArgumentTypeError(f"--substeps: unknown option {o!r} in {text!r}; options: "
+                                             + ", ".join(OPTIONS))
+        over.update(OPTIONS[o])
+    return int(steps), over, text
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--drones", type=int, default=64)
     p.add_argument("--horizon", type=int, default=165)
-    p.add_argument("--substeps", type=lambda s: [int(v) for v in s.split(",")], default=[1, 2, 4])
+    p.add_argument("--substeps", type=lambda s: [variant(v) for v in s.split(",") if v], default="1,2,4")
     p.add_argument("--ref", type=int, default=16)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=None)
@@ -79,16 +98,17 @@ def main(argv=None) -> int:
     rows = []
     print(f"{a.drones} drones, T = {a.horizon} control steps ({a.horizon * base.ctrl_dt:.1f} s), reference "
           f"{a.ref} sub-steps; path length mean {np.linalg.norm(np.diff(ref_p, axis=0), axis=-1).sum(0).mean():.1f} m")
-    for s in a.substeps:
-        pos, vel = fly(dataclasses.replace(base, n_substeps=s), n, acc, wind, noise, lag, drag)
+    for s, over, label in a.substeps:
+        pos, vel = fly(dataclasses.replace(base, n_substeps=s, **over), n, acc, wind, noise, lag, drag)
         ep = np.linalg.norm(pos - ref_p, axis=-1)
         ev = np.linalg.norm(vel - ref_v, axis=-1)
-        row = dict(substeps=s, sim_dt_s=base.ctrl_dt / s, pos_err_final_mean_m=float(ep[-1].mean()),
-                   pos_err_max_m=float(ep.max()), vel_err_mean_mps=float(ev.mean()), vel_err_max_mps=float(ev.max()))
+        row = dict(substeps=s, variant=label, sim_dt_s=base.ctrl_dt / s, pos_err_final_mean_m=float(ep[-1].mean()),
+                   pos_err_max_m=float(ep.max()), vel_err_mean_mps=float(ev.mean()), vel_err_max_mps=float(ev.max()),
+                   **over)
         rows.append(row)
-        print(f"  {s} sub-steps (dt {1e3 * row['sim_dt_s']:.1f} ms): position error at T mean "
-              f"{row['pos_err_final_mean_m']:.3f} m, max over the run {row['pos_err_max_m']:.3f} m; velocity "
-              f"error mean {row['vel_err_mean_mps']:.3f} m/s, max {row['vel_err_max_mps']:.3f} m/s")
+        print(f"  {label} (dt {1e3 * row['sim_dt_s']:.1f} ms): position error at T mean "
+              f"{row['pos_err_final_mean_m']:.4f} m, max over the run {row['pos_err_max_m']:.4f} m; velocity "
+              f"error mean {row['vel_err_mean_mps']:.4f} m/s, max {row['vel_err_max_mps']:.4f} m/s")
     # for scale: the same commands with the thrust lag rate 10 % higher (its randomisation has std 10 %), 4 sub-steps
     four = dataclasses.replace(base, n_substeps=4)
     pos_lag, _ = fly(four, n, acc, wind, noise, 1.1 * lag, drag)

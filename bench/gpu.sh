@@ -201,18 +201,24 @@ task_kernel() {
 # iteration: where a paper-size training iteration (B = 1024, T = 165, four 64 x 64 cameras, kernel) spends its time,
 # and what cuts it. VARIANTS: space-separated names, each one bench_train.py run of T_VAR seconds (default 80):
 #   base (the config as it is), policy (remat: policy), unroll (sub-steps unrolled), cmdbuf (XLA command buffers
-#   for loops: CUDA graphs), cbunroll (cmdbuf with XLA unrolling the loops inside the graphs) and '+'-joined
+#   for loops: CUDA graphs), cbunroll (cmdbuf with XLA unrolling the loops inside the graphs), sparse (MJX's sparse
+#   mass matrix: dyn.jacobian=sparse), explicit (explicit drag: dyn.implicit_damping=false) and '+'-joined
 #   combinations (policy+unroll+cmdbuf). B, H: batch and horizon (default 1024, 165). PROFILE=1 (default) first traces
 #   one base iteration with XLA's optimized-HLO dump and attributes every kernel to its named scope
 #   (bench/profile_scopes.py); the dump itself stays on the machine. BIG="512 4096" then times the control steps of
 #   one circle-swap world of that many drones (bench_step.py --layout big, T_BIG seconds each).
+# STITCH=1 (default) first times the policy input both ways (bench_stitch.py, T_STITCH s, default 60).
 CMDBUF="--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL"
 CBUNROLL="$CMDBUF --xla_gpu_command_buffer_unroll_loops=true"
 task_iteration() {
   local v args flags
   date -u +%FT%T | tee -a $O/log.txt
+  # the policy input two ways in the same run (bench_stitch.py): preprocess(stitch) vs panorama_input
+  [ "${STITCH:-1}" = 1 ] && q ${T_STITCH:-60} python3 bench/bench_stitch.py --json $O/stitch.json
   if [ "${PROFILE:-1}" = 1 ]; then
-    XLA_FLAGS="--xla_dump_to=/tmp/hlo --xla_dump_hlo_as_text --xla_dump_hlo_module_re=train_step" \
+    # command buffers off: inside a CUDA graph the trace shows one command_buffer_* event, not its kernels; the
+    # device time is the same (0.719 s off / 0.739 s on, H200, 2026-12-17), only the host launch gaps differ
+    XLA_FLAGS="--xla_gpu_enable_command_buffer= --xla_dump_to=/tmp/hlo --xla_dump_hlo_as_text --xla_dump_hlo_module_re=train_step" \
       q ${T_PROF:-170} python3 bench/bench_train.py --batch ${B:-1024} --horizon ${H:-165} --iters 1 --backend kernel \
       --trace /tmp/trace --hlo-dump /tmp/hlo --json $O/profile_base.json
   fi
@@ -220,6 +226,8 @@ task_iteration() {
     args=""; flags="$XLA_FLAGS"
     case "+$v+" in *+policy+*) args="$args --set remat=policy" ;; esac
     case "+$v+" in *+unroll+*) args="$args --unroll-substeps" ;; esac
+    case "+$v+" in *+sparse+*) args="$args --set dyn.jacobian=sparse" ;; esac
+    case "+$v+" in *+explicit+*) args="$args --set dyn.implicit_damping=false" ;; esac
     case "+$v+" in *+cmdbuf+*) flags="$flags $CMDBUF" ;; *+cbunroll+*) flags="$flags $CBUNROLL" ;; esac
     XLA_FLAGS="$flags" q ${T_VAR:-80} python3 bench/bench_train.py --batch ${B:-1024} --horizon ${H:-165} --iters 2 \
       --backend kernel $args --json $O/iter_$v.json

@@ -24,22 +24,43 @@ import os
 import re
 
 _INSTR = re.compile(r"^\s*(?:ROOT\s+)?%?([\w.\-]+)\s*=.*?metadata=\{[^}]*op_name=\"([^\"]*)\"")
+_ANY = re.compile(r"^\s*(?:ROOT\s+)?%?([\w.\-]+)\s*=")
+_CALLS = re.compile(r"calls=%?([\w.\-]+)")
+_COMP = re.compile(r"^(?:ENTRY\s+)?%?([\w.\-]+)\s*\(.*\{\s*$")
 
 
 def hlo_op_names(dump_dir: str, module_re: str = "") -> dict:
     """{instruction name: op_name} from the optimized-HLO text files under dump_dir (module names matching
-    module_re); names are indexed as written and with '.' and '-' replaced by '_' (kernel names)."""
-    out = {}
+    module_re); names are indexed as written and with '.' and '-' replaced by '_' (kernel names).
+
+    A fusion whose own line carries no op_name (XLA often keeps only a scheduling name) gets the most common scope
+    path (op_name without its last primitive) of the instructions of the computation it calls."""
+    out, calls, comp_ops = {}, {}, collections.defaultdict(collections.Counter)
     files = [f for f in glob.glob(os.path.join(dump_dir, "*after_optimizations.txt"))
              if re.search(module_re, os.path.basename(f))]
     for f in files:
+        comp = None
         with open(f) as fh:
             for line in fh:
+                c = _COMP.match(line)
+                if c and "=" not in line.split("(", 1)[0]:
+                    comp = c.group(1)
+                    continue
                 m = _INSTR.match(line)
                 if m:
                     name, op = m.groups()
                     out.setdefault(name, op)
-                    out.setdefault(re.sub(r"[.\-]", "_", name), op)
+                    if comp is not None:
+                        comp_ops[comp][op.rsplit("/", 1)[0]] += 1
+                    continue
+                a, k = _ANY.match(line), _CALLS.search(line)
+                if a and k:
+                    calls.setdefault(a.group(1), k.group(1))
+    for name, comp in calls.items():
+        if name not in out and comp_ops.get(comp):
+            out[name] = comp_ops[comp].most_common(1)[0][0]
+    for name in list(out):
+        out.setdefault(re.sub(r"[.\-]", "_", name), out[name])
     return out
 
 

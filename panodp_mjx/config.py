@@ -287,6 +287,11 @@ class DynamicsConfig:
     by the env). Thrust acceleration = a_cmd - g goes through a first-order MuJoCo filter actuator
     (time constant 1/lag_rate) per axis; drag is -k_drag*(v - wind) per unit mass (joint damping + applied
     force). Randomised quantities are drawn per drone per episode from the given (min, max) ranges.
+
+    jacobian: MuJoCo's `opt.jacobian`, which picks MJX's mass-matrix layout: "auto" (MJX: dense below nv = 60,
+    i.e. worlds of under 20 drones, sparse from there), "dense" or "sparse". implicit_damping: Euler's implicit
+    drag (MuJoCo's eulerdamp, one factorisation of M + dt D and two solves per sub-step); false integrates the
+    drag explicitly (mjDSBL_EULERDAMP). Accuracy of each: docs/SPEED.md, "Sub-steps against accuracy".
     """
 
     ctrl_hz: float = 15.0
@@ -301,6 +306,8 @@ class DynamicsConfig:
     yaw_rate_radps: float = 3.0
     gravity_mps2: float = 9.81
     randomize: bool = True
+    jacobian: str = "auto"
+    implicit_damping: bool = True
 
     @property
     def ctrl_dt(self) -> float:
@@ -321,8 +328,11 @@ class DynamicsConfig:
         _check(self.max_accel_mps2 > 0, c, "max_accel_mps2", "must be > 0")
         _check(len(self.wind_std_mps) == 3 and min(self.wind_std_mps) >= 0, c, "wind_std_mps",
                "must be three non-negative numbers")
+        _check(self.jacobian in JACOBIANS, c, "jacobian", f"{self.jacobian!r} is not one of {', '.join(JACOBIANS)}")
+        _check(isinstance(self.implicit_damping, bool), c, "implicit_damping", "must be true or false")
 
 
+JACOBIANS = ("auto", "dense", "sparse")
 SENSOR_BACKENDS = ("auto", "jax", "kernel")
 
 

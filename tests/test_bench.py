@@ -47,3 +47,42 @@ def test_compare_runs_tables_equal_iteration_windows_and_plots(tmp_path, monkeyp
     with pytest.raises(SystemExit, match="expected LO-HI"):
         compare_runs.parse_windows("10:20")
     sys.modules.pop("compare_runs", None)
+
+
+def test_stitch_bench_times_both_orders_and_finds_them_equal(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(BENCH)
+    import bench_stitch
+    out = tmp_path / "stitch.json"
+    assert bench_stitch.main(["--worlds", "2", "--drones", "2", "--res", "16", "--repeats", "1",
+                              "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert [r["way"] for r in res["rows"]] == ["preprocess(stitch)", "panorama_input"]
+    assert all(r["ms"] > 0 for r in res["rows"]) and res["max_abs_diff"] <= 1e-6
+    sys.modules.pop("bench_stitch", None)
+
+
+def test_profile_scopes_names_a_fusion_by_the_scopes_it_calls(tmp_path, monkeypatch):
+    """A fusion line without op_name (XLA keeps only its scheduling name) is attributed to the most common scope of
+    the computation it calls; instructions with an op_name keep their own."""
+    monkeypatch.syspath_prepend(BENCH)
+    import profile_scopes
+    hlo = (
+        '%fused_reduce.3 (p0: f32[8]) -> f32[2] {\n'
+        '  %p0 = f32[8]{0} parameter(0), metadata={scheduling_name="p0"}\n'
+        '  %x.1 = f32[8]{0} xor(%p0, %p0), metadata={op_name="jit(f)/while/body/observe/stitch/jit(_normal)/xor"}\n'
+        '  %x.2 = f32[8]{0} add(%x.1, %p0), metadata={op_name="jit(f)/while/body/observe/stitch/jit(_normal)/add"}\n'
+        '  ROOT %r = f32[2]{0} reduce(%x.2), metadata={op_name="jit(f)/while/body/observe/stitch/reduce_max"}\n'
+        '}\n\n'
+        'ENTRY %main.1 (a: f32[8]) -> f32[2] {\n'
+        '  %a = f32[8]{0} parameter(0)\n'
+        '  %loop_reduce_fusion.2 = f32[2]{0} fusion(%a), kind=kLoop, calls=%fused_reduce.3, '
+        'metadata={scheduling_name="loop_reduce_fusion.2"}\n'
+        '  ROOT %dot.4 = f32[2]{0} dot(%loop_reduce_fusion.2), metadata={op_name="jit(f)/policy/dot_general"}\n'
+        '}\n')
+    (tmp_path / "module_1.jit_f.after_optimizations.txt").write_text(hlo)
+    names = profile_scopes.hlo_op_names(str(tmp_path))
+    assert names["loop_reduce_fusion.2"] == "jit(f)/while/body/observe/stitch/jit(_normal)"
+    assert names["loop_reduce_fusion_2"] == names["loop_reduce_fusion.2"]
+    assert profile_scopes.scope_of(names["loop_reduce_fusion.2"], ["observe", "stitch", "policy"]) == "stitch"
+    assert names["dot.4"] == "jit(f)/policy/dot_general" and "a" not in names
+    sys.modules.pop("profile_scopes", None)

@@ -67,6 +67,7 @@ def _header_and_result(out: str, path) -> tuple[str, dict]:
     return out.splitlines()[0], result
 
 
+@pytest.mark.slow  # two whole evals (two compiles) through the CLI: end to end
 def test_eval_through_config_and_set_equals_eval_through_flags(tmp_path, capsys):
     flags = ["--controller", "goal", "--agents", "4", "--density", "1", "--speed", "1.5", "--maps", "1",
              "--episode-s", "1", "--seed", "2", "--quiet"]

@@ -148,3 +148,41 @@ def test_param_sampling_ranges_and_vmap_over_worlds():
     thrust = jax.vmap(lambda d: dynamics.thrust_w(d, w.info))(d1)
     # different lag rates per world and drone give different lagged thrust
     assert np.unique(np.round(np.asarray(thrust[:, :, 0]), 6)).size == 6
+
+
+def test_jacobian_and_implicit_damping_options():
+    """dyn.jacobian picks MJX's mass-matrix layout (sparse flies the same trajectory as dense); implicit_damping
+    false integrates the drag explicitly (mjDSBL_EULERDAMP): a slightly different path, the same terminal
+    velocity; an unknown layout is refused by name."""
+    import mujoco
+    start = np.array([[0.0, 0.0, 2.0], [3.0, 0.0, 2.0]])
+    a = jnp.array([[1.2, 0.0, 0.5], [0.0, -0.8, 0.0]])
+    drag = 0.4
+    out = {}
+    for key, kw in {"dense": {"jacobian": "dense"}, "sparse": {"jacobian": "sparse"},
+                    "explicit": {"jacobian": "dense", "implicit_damping": False}}.items():
+        dyn = DynamicsConfig(randomize=False, disturbance_std_mps2=0.0, **kw)
+        w = build_world(start, start + 10.0, dyn=dyn)
+        want = {"dense": mujoco.mjtJacobian.mjJAC_DENSE, "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}[kw["jacobian"]]
+        assert w.model.opt.jacobian == want
+        assert bool(w.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_EULERDAMP) == (key == "explicit")
+        p = dynamics.DroneParams(lag_rate=jnp.full((2,), 12.0), drag=jnp.full((2,), drag), v_max=jnp.ones((2,)))
+        mx = dynamics.apply_params(mjx.put_model(w.model), w.info, p)
+        info = w.info
+
+        @jax.jit
+        def fly(d):
+            def body(d, _):
+                d = dynamics.control_step(mx, d, info, dyn, a, jnp.zeros((2, 3)), jnp.zeros((2, 3)), p.drag)
+                return d, dynamics.pos_vel(mx, d, info)[0]
+            return jax.lax.scan(body, d, None, length=15 * 25)  # 25 s >> 1 / drag
+
+        d, path = fly(dynamics.init_data(mx, info, dyn))
+        out[key] = (np.asarray(path), np.asarray(dynamics.pos_vel(mx, d, info)[1]))
+    np.testing.assert_allclose(out["sparse"][0], out["dense"][0], atol=1e-4)
+    gap = np.abs(out["explicit"][0] - out["dense"][0]).max()
+    assert 1e-4 < gap < 0.05, gap
+    for key in out:
+        np.testing.assert_allclose(out[key][1], np.asarray(a) / drag, rtol=5e-3, atol=5e-3)
+    with pytest.raises(Exception, match="DynamicsConfig.jacobian"):
+        DynamicsConfig(jacobian="banded")

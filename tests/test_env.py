@@ -80,6 +80,7 @@ def _forward_sensor():
     return SensorConfig(cam_yaws_deg=(0.0,), fov_deg=79.0, width=16, height=12, max_candidates=16)
 
 
+@pytest.mark.slow  # two environments sensed and stitched: end to end
 def test_env_hands_concat_mlp_the_views_and_the_others_the_panorama():
     world = _two_drone_world()
     env_v = env_lib.Env.create(world, sensor=SMALL_SENSOR, pano=SMALL_PANO, views=True)

@@ -193,6 +193,43 @@ def test_stitch_batched_jit(st):
     assert fn(batch, jax.random.PRNGKey(0)).shape == (2, 3, 12, 64)
 
 
+def _numpy_stitch(st, depth):
+    """The stitching operator written out: pano[..., v, u] = sum_k w[v, u, k] * depth_flat[..., idx[v, u, k]]
+    (bilinear) or, for "min", the blend of each camera's nearest positive-weight corner."""
+    flat = np.asarray(depth, np.float64).reshape(*depth.shape[:-3], -1)
+    idx, w = np.asarray(st.index), np.asarray(st.weight, np.float64)
+    samples = flat[..., idx]  # (..., H, W, K)
+    if not st.nearest:
+        return (samples * w).sum(-1)
+    c = samples.reshape(*samples.shape[:-1], -1, 4)
+    w4 = w.reshape(*w.shape[:-1], -1, 4)
+    near = np.where(w4 > 0, c, np.inf).min(-1)
+    sw = w4.sum(-1)
+    return (np.where(sw > 0, near, 0.0) * sw).sum(-1)
+
+
+@pytest.mark.parametrize("mode", ["bilinear", "min"])
+def test_policy_input_equals_stitch_then_preprocess(mode):
+    """panorama_input (pixel axes leading, the training path) = preprocess(stitch(.)) with the same noise, for
+    batched, jitted and vmapped calls; stitch itself equals the operator written out in numpy."""
+    s = panorama.Stitcher.create(SENSOR, replace(PANO, stitch=mode))
+    depth = jax.random.uniform(jax.random.PRNGKey(5), (2, 3, 4, SENSOR.height, SENSOR.width), minval=0.2,
+                               maxval=30.0)
+    np.testing.assert_allclose(np.asarray(panorama.stitch(s, depth)), _numpy_stitch(s, np.asarray(depth)),
+                               rtol=1e-5, atol=1e-5)
+    failed = jnp.array([0, 0, 1, 0], bool)
+    key = jax.random.PRNGKey(9)
+    ref = panorama.preprocess(panorama.stitch(s, panorama.fail_cameras(depth, failed)), PANO, key)
+    got = jax.jit(lambda d, k: panorama.panorama_input(s, d, PANO, k, failed=failed))(depth, key)
+    assert got.shape == ref.shape == (2, 3, 12, 64)
+    np.testing.assert_allclose(np.asarray(got), np.asarray(ref), rtol=1e-6, atol=1e-6)
+    vm = jax.vmap(lambda d: panorama.panorama_input(s, d, PANO))(depth)  # no noise: = preprocess without rng
+    np.testing.assert_allclose(np.asarray(vm), np.asarray(panorama.preprocess(panorama.stitch(s, depth), PANO)),
+                               rtol=1e-6, atol=1e-6)
+    with pytest.raises(ValueError, match="stitcher expects"):
+        panorama.panorama_input(s, depth[..., :-1], PANO)
+
+
 def test_uncovered_cameras_rejected():
     with pytest.raises(ValueError, match="uncovered"):
         panorama.Stitcher.create(forward_sensor(), PANO)

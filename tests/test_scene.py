@@ -317,6 +317,7 @@ def test_sample_train_worlds_shapes_ranges_and_parking(template):
     np.testing.assert_array_equal(np.asarray(same.obstacle_pos), obs)
 
 
+@pytest.mark.slow  # compiles a vmapped mjx.step of the training template: end to end
 def test_apply_train_world_batches_into_mjx_step(template):
     mx = mjx.put_model(template.model)
     info = template.info

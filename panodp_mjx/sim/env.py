@@ -237,7 +237,7 @@ def sense(env: Env, mx: mjx.Model, state: EnvState, rng: jax.Array | None = None
         elif env.stitcher is None:
             image = panorama.forward_input(depth, env.pano, key)
         else:
-            image = panorama.preprocess(panorama.stitch(env.stitcher, depth), env.pano, key)
+            image = panorama.panorama_input(env.stitcher, depth, env.pano, key)
     return depth, jax.lax.stop_gradient(image)
 
 

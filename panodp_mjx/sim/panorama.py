@@ -150,20 +150,39 @@ class Stitcher:
                    cam_hw=(h0, w0), pano_hw=(h, w), nearest=pano.stitch == "min")
 
 
+def _stitch_pixels_first(st: Stitcher, depth: jax.Array) -> jax.Array:
+    """Camera depth (..., C, H0, W0) -> the panorama with the pixel axes leading, (H, W, ...), metres.
+
+    The gather reads camera pixels along the leading axis, so the drones of a batch are the contiguous minor axes:
+    on a GPU every index then reads whole memory sectors, where gathering along the last axis of (..., C*H0*W0)
+    reads one float per sector from rows C*H0*W0 floats apart.
+    """
+    lead = depth.shape[:-3]
+    ones = (1,) * len(lead)
+    h, w = st.pano_hw
+    k = st.index.shape[-1]
+    flat = jnp.moveaxis(jnp.reshape(depth, (*lead, -1)).astype(jnp.float32), -1, 0)  # (C*H0*W0, ...)
+    samples = jnp.reshape(jnp.take(flat, jnp.reshape(st.index, (-1,)), axis=0, mode="clip"), (h, w, k, *lead))
+    wts = jnp.reshape(st.weight, (h, w, k, *ones))
+    if not st.nearest:
+        return jnp.sum(samples * wts, axis=2)
+    corners = jnp.reshape(samples, (h, w, k // 4, 4, *lead))
+    w4 = jnp.reshape(wts, (h, w, k // 4, 4, *ones))
+    near = jnp.min(jnp.where(w4 > 0, corners, jnp.inf), axis=3)  # (H, W, S, ...)
+    slot_w = jnp.sum(w4, axis=3)  # the camera's normalised blend weight
+    return jnp.sum(jnp.where(slot_w > 0, near, 0.0) * slot_w, axis=2)
+
+
+def _pixels_last(x: jax.Array) -> jax.Array:
+    """(H, W, ...) -> (..., H, W)."""
+    return jnp.moveaxis(x, (0, 1), (-2, -1))
+
+
 def stitch(st: Stitcher, depth: jax.Array) -> jax.Array:
     """Stitches camera depth images (..., C, H0, W0) into the equirectangular panorama (..., H, W), metres."""
-    lead = depth.shape[:-3]
     if depth.shape[-3:] != (st.n_cams, *st.cam_hw):
         raise ValueError(f"depth has camera shape {depth.shape[-3:]}, stitcher expects {(st.n_cams, *st.cam_hw)}")
-    flat = jnp.reshape(depth, (*lead, -1)).astype(jnp.float32)
-    samples = jnp.take(flat, st.index, axis=-1, mode="clip")  # (..., H, W, S*4)
-    if not st.nearest:
-        return jnp.sum(samples * st.weight, axis=-1)
-    corners = jnp.reshape(samples, (*samples.shape[:-1], -1, 4))  # (..., H, W, S, 4)
-    w = jnp.reshape(st.weight, (*st.pano_hw, -1, 4))
-    near = jnp.min(jnp.where(w > 0, corners, jnp.inf), axis=-1)  # (..., H, W, S)
-    slot_w = jnp.sum(w, axis=-1)  # the camera's normalised blend weight
-    return jnp.sum(jnp.where(slot_w > 0, near, 0.0) * slot_w, axis=-1)
+    return _pixels_last(_stitch_pixels_first(st, depth))
 
 
 def fail_cameras(depth: jax.Array, failed: jax.Array, failed_depth_m: float = 100.0) -> jax.Array:
@@ -214,10 +233,26 @@ def preprocess(pano: jax.Array, cfg: PanoramaConfig, rng: jax.Array | None = Non
 
 def panorama_input(st: Stitcher, depth: jax.Array, cfg: PanoramaConfig, rng: jax.Array | None = None,
                    failed: jax.Array | None = None) -> jax.Array:
-    """Camera depth (..., C, H0, W0) -> [fail_cameras] -> stitch -> preprocess: the PanoDP policy input."""
+    """Camera depth (..., C, H0, W0) -> [fail_cameras] -> stitch -> preprocess: the PanoDP policy input
+    (..., H / pool[0], W / pool[1]).
+
+    Equal to `preprocess(stitch(st, depth), cfg, rng)` (the same noise draw), computed with the pixel axes leading
+    until after the pool, so the full-resolution panorama is never transposed (see _stitch_pixels_first).
+    """
+    if depth.shape[-3:] != (st.n_cams, *st.cam_hw):
+        raise ValueError(f"depth has camera shape {depth.shape[-3:]}, stitcher expects {(st.n_cams, *st.cam_hw)}")
     if failed is not None:
         depth = fail_cameras(depth, failed, cfg.failed_depth_m)
-    return preprocess(stitch(st, depth), cfg, rng)
+    x = inverse_depth(_stitch_pixels_first(st, depth), cfg)  # (H, W, ...)
+    h, w = x.shape[:2]
+    if rng is not None:  # drawn in preprocess's shape, so both orders add the same noise
+        noise = jax.random.normal(rng, (*x.shape[2:], h, w), jnp.float32)
+        x = x + cfg.noise_std * jnp.moveaxis(noise, (-2, -1), (0, 1))
+    p0, p1 = cfg.pool
+    if h % p0 or w % p1:
+        raise ValueError(f"pool {cfg.pool} does not divide image shape {(h, w)}")
+    x = jnp.max(jnp.reshape(x, (h // p0, p0, w // p1, p1, *x.shape[2:])), axis=(1, 3))
+    return _pixels_last(x)
 
 
 def forward_input(depth: jax.Array, cfg: PanoramaConfig, rng: jax.Array | None = None) -> jax.Array:

@@ -3,7 +3,8 @@
 Every simulated world, whatever its layout, is made here, so the model structure is the same everywhere:
 
 * option: Euler integrator, timestep = ctrl_dt / n_substeps, contacts and constraints disabled (collisions are
-  metrics, not physics), gravity (0, 0, -g).
+  metrics, not physics), gravity (0, 0, -g); opt.jacobian and eulerdamp from DynamicsConfig (jacobian,
+  implicit_damping).
 * worldbody: an optional floor plane (geom group 0), static obstacles (geom group 0) and mocap obstacle bodies
   (geom group 0, one geom each).
 * drone_i (i = 0..N-1): a body at its start position with three slide joints (world x, y, z) named
@@ -128,7 +129,12 @@ def build_world(
     spec.option.timestep = dyn.sim_dt
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
     spec.option.gravity = [0.0, 0.0, -dyn.gravity_mps2]
-    spec.option.disableflags = int(mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    spec.option.jacobian = {"auto": mujoco.mjtJacobian.mjJAC_AUTO, "dense": mujoco.mjtJacobian.mjJAC_DENSE,
+                            "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}[dyn.jacobian]
+    off = mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    if not dyn.implicit_damping:
+        off |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    spec.option.disableflags = int(off)
     # mjx.ray indexes mat_rgba unconditionally: a model needs at least one material.
     spec.add_material(name="obstacle_mat", rgba=[0.55, 0.55, 0.6, 1.0])
     spec.add_material(name="drone_mat", rgba=[0.2, 0.45, 0.9, 1.0])
