@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -321,6 +323,16 @@ def test_repeated_violations_count_as_events():
     assert m["n_events"] == 4 and m["cr"] == pytest.approx(4 / 5.0)
     assert m["mfct"] == pytest.approx((2 * 0.5 + 1 * 0.5) / 2)
     assert m["sr"] == pytest.approx(1 / 3) and m["episode_s"] == 5.0
+    # Freeze-on-collision: an agent's first violation is its only event (a moving obstacle passing through a
+    # frozen drone is not a new collision); the other metrics do not change.
+    f = metrics.episode_metrics(v, np.zeros(3, bool), np.ones((10, 3)), 0.5, freeze=True)
+    assert f["n_events"] == 2 == f["n_collided"] and f["cr"] == pytest.approx(2 / 5.0)
+    assert {k: f[k] for k in f if k not in ("n_events", "cr")} == {k: m[k] for k in m if k not in ("n_events", "cr")}
+    # A frozen agent that stays in violation (static obstacles) has one event either way.
+    still = np.zeros((10, 2), bool)
+    still[3:, 0] = True
+    assert (metrics.episode_metrics(still, np.zeros(2, bool), np.ones((10, 2)), 0.5)["n_events"] == 1
+            == metrics.episode_metrics(still, np.zeros(2, bool), np.ones((10, 2)), 0.5, freeze=True)["n_events"])
 
 
 def test_no_collision_arrival_and_speed():
@@ -360,22 +372,24 @@ def test_accumulator_matches_episode_metrics_in_scan():
     t_len, n = v.shape
     flying = np.random.default_rng(4).uniform(size=(t_len, n)) < 0.7
 
-    @jax.jit
-    def run(v, arrived_now, speed, flying, use_flying):
+    @functools.partial(jax.jit, static_argnames="freeze")
+    def run(v, arrived_now, speed, flying, use_flying, freeze):
         def body(acc, x):
             k, vi, ai, si, fi = x
             f = jnp.where(use_flying, fi, ~acc.ever_violated & ~acc.arrived)
-            return acc.update(vi, ai, si, (k + 1).astype(jnp.float32) * dt, f), None
+            return acc.update(vi, ai, si, (k + 1).astype(jnp.float32) * dt, f, freeze=freeze), None
 
         acc = metrics.MetricAccumulator.init(n, jnp.asarray(active))
         acc, _ = jax.lax.scan(body, acc, (jnp.arange(t_len), v, arrived_now, speed, flying))
         return acc.finalize(t_len * dt)
 
-    for use_flying in (False, True):
-        ref = metrics.episode_metrics(v, arrived_now, speed, dt, active, flying=flying if use_flying else None)
-        got = metrics.to_floats(run(v, arrived_now, speed, flying, use_flying))
+    for use_flying, freeze in ((False, False), (True, False), (False, True)):
+        ref = metrics.episode_metrics(v, arrived_now, speed, dt, active, flying=flying if use_flying else None,
+                                      freeze=freeze)
+        got = metrics.to_floats(run(v, arrived_now, speed, flying, use_flying, freeze))
         assert set(got) == set(ref) and set(metrics.METRIC_KEYS) <= set(ref)
         assert ref["n_collided"] > 0 and 0 < ref["sr"] < 1
+        assert (ref["n_events"] == ref["n_collided"]) if freeze else (ref["n_events"] > ref["n_collided"])
         for k in ref:
             assert got[k] == pytest.approx(ref[k], rel=1e-5, abs=1e-6), k
     # The default flying rule of update() is the same as episode_metrics'.

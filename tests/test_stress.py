@@ -540,8 +540,12 @@ def test_dynamic_panel_is_extra_and_selectable():
     assert static.key == "N64_rho1_vrand" and moving.key == "N64_rho1_vrand_dyn0.25"
     from panodp_mjx.config import DynamicsConfig
     ev, dyn = EvalConfig(), DynamicsConfig()
-    assert "dynamic_fraction" not in stress._signature(static, 1, 0, ev, dyn)
+    assert not {"dynamic_fraction", "cr_events"} & set(stress._signature(static, 1, 0, ev, dyn))
     assert stress._signature(moving, 1, 0, ev, dyn)["dynamic_fraction"] == 0.25
+    # moving cells record CR's event rule: a file from before it (re-hits of frozen drones counted) is stale
+    assert stress._signature(moving, 1, 0, ev, dyn)["cr_events"] == "first"
+    old = {k: v for k, v in stress._signature(moving, 1, 0, ev, dyn).items() if k != "cr_events"}
+    assert not stress.signature_matches(old, stress._signature(moving, 1, 0, ev, dyn))
 
 
 @pytest.mark.slow  # a moving-obstacle cell run, written and resumed: end to end

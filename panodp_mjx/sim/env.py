@@ -309,7 +309,8 @@ def apply_action(env: Env, mx: mjx.Model, state: EnvState, accel_w: jax.Array, r
     arrived = state.arrived | ((dist_goal < env.eval_cfg.arrive_radius_m) & state.active & ~state.frozen)
     frozen = state.frozen | (violation if env.freeze_on_collision else False)
     speed = jnp.linalg.norm(vel, axis=-1)
-    acc = metrics.MetricAccumulator.update(state.acc, violation, arrived, speed, t_next, flying)
+    acc = metrics.MetricAccumulator.update(state.acc, violation, arrived, speed, t_next, flying,
+                                         freeze=env.freeze_on_collision)
     yaw = _steer_yaw(state.yaw, pos, state.goal_w, dyn.yaw_rate_radps * dyn.ctrl_dt)
     new = state.replace(d=d, yaw=yaw, frozen=frozen, arrived=arrived, step=state.step + 1, acc=acc,
                         prev_accel_w=accel_w)

@@ -10,7 +10,11 @@ Metric definitions (paper Sec. IV, "Metrics"); a *violation* of agent i at a sam
 * SR = N_safe / N: fraction of (active) agents with no violation at any sample of the episode.
 * CR = number of new collision events / episode_s. An event is agent i going from not-violating to violating
   (the first sample counts as preceded by "not violating"), whatever the other party (drone, obstacle,
-  floor). Events are counted per agent: one drone-drone contact is two events, one per agent.
+  floor). Events are counted per agent: one drone-drone contact is two events, one per agent. With
+  freeze-on-collision (`freeze=True`, every evaluation) an agent leaves the episode at its first violation, so
+  only that violation is its event: a frozen drone that a moving obstacle passes through is not hit again.
+  With static obstacles this changes nothing (a frozen drone stays in violation, so it has no second
+  not-violating -> violating transition); with moving obstacles CR becomes the first-collision rate.
 * MFCT = mean over the agents that ever violate of the time of their first violation; episode_s if none does.
 * arrival = fraction of agents that were within the arrive radius of their goal at *some* sample (an agent
   that reached its goal and was hit afterwards still counts; with freeze-on-collision a collider cannot
@@ -403,7 +407,7 @@ def _to_python(m: dict) -> dict:
 
 
 def episode_metrics(violation, arrived, speed=None, dt: float = 1.0 / 15.0, active_mask=None, *, pos_w=None,
-                    flying=None) -> dict:
+                    flying=None, freeze: bool = False) -> dict:
     """SR, CR, MFCT, arrival and speed of one episode from stored per-step arrays (definitions: module doc).
 
     Args:
@@ -417,6 +421,7 @@ def episode_metrics(violation, arrived, speed=None, dt: float = 1.0 / 15.0, acti
         sample 0 does not count.
       flying: (T, N) bool samples that enter the speed average (default: before the first arrival and up to
         and including the first violation).
+      freeze: agents freeze at their first violation: only it is counted as an event (module doc, CR).
     Returns:
       dict with `sr`, `cr`, `mfct`, `arrival`, `speed`, `arrival_safe`, `n_agents`, `n_collided`, `n_safe`,
       `n_events`, `n_arrived`, `episode_s`: Python numbers for NumPy inputs, JAX scalars otherwise (jittable).
@@ -458,7 +463,7 @@ def episode_metrics(violation, arrived, speed=None, dt: float = 1.0 / 15.0, acti
     ever = xp.any(v, axis=0)
     first_t = (xp.argmax(v, axis=0) + 1) * dt
     prev = xp.concatenate([xp.zeros((1, n), bool), v[:-1]], axis=0)
-    n_events = xp.sum(v & ~prev)
+    n_events = xp.sum(v & ~before(v)) if freeze else xp.sum(v & ~prev)
     speed_sum = xp.sum(xp.where(flying, speed, 0.0), axis=0)
     flying_steps = xp.sum(flying, axis=0)
     m = _summary(xp, ever, first_t, n_events, arrived_ever, speed_sum, flying_steps, active, t_len * dt)
@@ -492,7 +497,7 @@ class MetricAccumulator:
                    active=jnp.ones((n,), bool) if active is None else jnp.asarray(active, bool))
 
     def update(self, violation: jax.Array, arrived_now: jax.Array, speed: jax.Array, t: jax.Array | float,
-               flying: jax.Array | None = None) -> "MetricAccumulator":
+               flying: jax.Array | None = None, freeze: bool = False) -> "MetricAccumulator":
         """Adds one sample.
 
         Args:
@@ -502,6 +507,7 @@ class MetricAccumulator:
           t: time of this sample in seconds ((k + 1) * dt for sample k).
           flying: (N,) bool sample enters the speed average; default: not yet arrived at an earlier sample and
             not yet violated at an earlier sample (the same default as `episode_metrics`).
+          freeze: agents freeze at their first violation: only it is counted as an event (module doc, CR).
         """
         acc = self
         v = jnp.asarray(violation, bool) & acc.active
@@ -509,11 +515,12 @@ class MetricAccumulator:
             flying = ~acc.ever_violated & ~acc.arrived
         flying = jnp.asarray(flying, bool) & acc.active
         new_first = v & ~acc.ever_violated
+        event = new_first if freeze else v & ~acc.prev_violation
         return acc.replace(
             ever_violated=acc.ever_violated | v,
             first_violation_t=jnp.where(new_first, jnp.asarray(t, jnp.float32), acc.first_violation_t),
             prev_violation=v,
-            n_events=acc.n_events + jnp.sum(v & ~acc.prev_violation).astype(jnp.int32),
+            n_events=acc.n_events + jnp.sum(event).astype(jnp.int32),
             arrived=acc.arrived | (jnp.asarray(arrived_now, bool) & acc.active),
             speed_sum=acc.speed_sum + jnp.where(flying, jnp.asarray(speed, jnp.float32), 0.0),
             flying_steps=acc.flying_steps + flying.astype(jnp.int32),

@@ -209,13 +209,17 @@ def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: Dynami
     `protocol` (default DEFAULT_PROTOCOL) enters by name and, for any protocol but v1, with all its parameters, so a run file
     of one protocol never stands for another's cell. v1 files written before protocols existed carry no
     "protocol" key and still match v1 (`signature_matches`). The moving-obstacle fraction and a policy margin
-    input other than the margin enter only when set, so the static cells keep their earlier signatures."""
+    input other than the margin enter only when set, so the static cells keep their earlier signatures. Cells with
+    moving obstacles also record how CR counts events (`"cr_events": "first"`: a frozen drone's first violation
+    only, `metrics` module doc); files from before that rule counted re-hits of frozen drones and no longer match.
+    With static obstacles the two counts are equal, so those cells keep their signatures."""
     protocol = protocol or get_protocol(None)
     sig = {"agents": cfg.n_agents, "density": cfg.density, "speed": cfg.speed, "maps": maps, "seed": seed,
            "episode_s": ev.episode_s, "time_factor": ev.time_factor, "max_episode_s": ev.max_episode_s,
            "margin_m": ev.margin_m, "max_speed_mps": list(dyn.max_speed_mps), "protocol": protocol.name}
     if cfg.dynamic:
         sig["dynamic_fraction"] = cfg.dynamic
+        sig["cr_events"] = "first"
     if ev.input_margin_m is not None:
         sig["input_margin_m"] = ev.input_margin_m
     if protocol.name != "v1":
