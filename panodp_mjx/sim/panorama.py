@@ -157,6 +157,8 @@ def _stitch_pixels_first(st: Stitcher, depth: jax.Array) -> jax.Array:
     on a GPU every index then reads whole memory sectors, where gathering along the last axis of (..., C*H0*W0)
     reads one float per sector from rows C*H0*W0 floats apart.
     """
+    if depth.shape[-3:] != (st.n_cams, *st.cam_hw):
+        raise ValueError(f"depth has camera shape {depth.shape[-3:]}, stitcher expects {(st.n_cams, *st.cam_hw)}")
     lead = depth.shape[:-3]
     ones = (1,) * len(lead)
     h, w = st.pano_hw
@@ -180,8 +182,6 @@ def _pixels_last(x: jax.Array) -> jax.Array:
 
 def stitch(st: Stitcher, depth: jax.Array) -> jax.Array:
     """Stitches camera depth images (..., C, H0, W0) into the equirectangular panorama (..., H, W), metres."""
-    if depth.shape[-3:] != (st.n_cams, *st.cam_hw):
-        raise ValueError(f"depth has camera shape {depth.shape[-3:]}, stitcher expects {(st.n_cams, *st.cam_hw)}")
     return _pixels_last(_stitch_pixels_first(st, depth))
 
 
@@ -203,12 +203,15 @@ def inverse_depth(depth: jax.Array, cfg: PanoramaConfig) -> jax.Array:
     return cfg.beta / d - cfg.gamma
 
 
-def max_pool(x: jax.Array, pool: tuple[int, int]) -> jax.Array:
-    """Non-overlapping max-pool of the last two axes by windows `pool` (which must divide them)."""
+def max_pool(x: jax.Array, pool: tuple[int, int], first: bool = False) -> jax.Array:
+    """Non-overlapping max-pool of the last two axes (first=True: the first two) by windows `pool` (which must
+    divide them)."""
     p0, p1 = pool
-    h, w = x.shape[-2:]
+    h, w = x.shape[:2] if first else x.shape[-2:]
     if h % p0 or w % p1:
         raise ValueError(f"pool {pool} does not divide image shape {(h, w)}")
+    if first:
+        return jnp.max(jnp.reshape(x, (h // p0, p0, w // p1, p1, *x.shape[2:])), axis=(1, 3))
     x = jnp.reshape(x, (*x.shape[:-2], h // p0, p0, w // p1, p1))
     return jnp.max(x, axis=(-3, -1))
 
@@ -239,8 +242,6 @@ def panorama_input(st: Stitcher, depth: jax.Array, cfg: PanoramaConfig, rng: jax
     Equal to `preprocess(stitch(st, depth), cfg, rng)` (the same noise draw), computed with the pixel axes leading
     until after the pool, so the full-resolution panorama is never transposed (see _stitch_pixels_first).
     """
-    if depth.shape[-3:] != (st.n_cams, *st.cam_hw):
-        raise ValueError(f"depth has camera shape {depth.shape[-3:]}, stitcher expects {(st.n_cams, *st.cam_hw)}")
     if failed is not None:
         depth = fail_cameras(depth, failed, cfg.failed_depth_m)
     x = inverse_depth(_stitch_pixels_first(st, depth), cfg)  # (H, W, ...)
@@ -248,11 +249,7 @@ def panorama_input(st: Stitcher, depth: jax.Array, cfg: PanoramaConfig, rng: jax
     if rng is not None:  # drawn in preprocess's shape, so both orders add the same noise
         noise = jax.random.normal(rng, (*x.shape[2:], h, w), jnp.float32)
         x = x + cfg.noise_std * jnp.moveaxis(noise, (-2, -1), (0, 1))
-    p0, p1 = cfg.pool
-    if h % p0 or w % p1:
-        raise ValueError(f"pool {cfg.pool} does not divide image shape {(h, w)}")
-    x = jnp.max(jnp.reshape(x, (h // p0, p0, w // p1, p1, *x.shape[2:])), axis=(1, 3))
-    return _pixels_last(x)
+    return _pixels_last(max_pool(x, cfg.pool, first=True))
 
 
 def forward_input(depth: jax.Array, cfg: PanoramaConfig, rng: jax.Array | None = None) -> jax.Array:
