@@ -555,3 +555,17 @@ def test_dynamic_obstacle_cell_runs_and_resumes(tmp_path):
     res, ran = stress.run_one("dcbf", cfg, str(tmp_path), maps=1, ev=EvalConfig(episode_s=1.0), log=lambda _: None)
     assert ran and res["signature"]["dynamic_fraction"] == 0.5 and res["config"]["key"].endswith("_dyn0.5")
     assert stress.run_one("dcbf", cfg, str(tmp_path), maps=1, ev=EvalConfig(episode_s=1.0))[1] is False
+
+
+def test_moving_cells_from_before_the_cr_rule_are_left_out_of_tables(tmp_path):
+    """A moving-obstacle run file without the first-violation CR rule in its signature counted re-hits of frozen
+    drones: tables leave it out and name it; a static file needs no such key."""
+    static, moving = stress.RunConfig(8, 0.5, None), stress.RunConfig(8, 0.5, None, 0.5)
+    row = {"sr": 0.5, "cr": 0.1, "mfct": 3.0, "arrival": 0.5, "arrival_safe": 0.25, "speed": 1.0, "wall_s": 1.0}
+    out, dwa = str(tmp_path), {"planner": stress.planner_digest("dwa")}
+    _run_file(out, "dwa", static, row, dwa)
+    _run_file(out, "dwa", moving, row, dwa)  # old rule: no "cr_events"
+    _run_file(out, "apf", moving, row, {"planner": stress.planner_digest("apf"), "cr_events": "first"})
+    res, stale = stress.load_results(out, ["dwa", "apf"], [static, moving])
+    assert set(res["dwa"]) == {static.key} and set(res["apf"]) == {moving.key}
+    assert stale == ["dwa__N8_rho0.5_vrand_dyn0.5 (CR counted re-hits of frozen drones)"]

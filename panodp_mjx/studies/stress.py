@@ -346,7 +346,8 @@ def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]
     runs now (its --checkpoint, else the shipped one), so a table never shows an old policy's numbers under the
     method's name; likewise a privileged planner's file only if made with the planner's present parameters
     (`planner_digest`: files from before the baselines were frozen are left out). Files of another protocol than
-    `protocol` are left out too. current_only=False keeps files of any policy or planner parameters (for
+    `protocol` are left out too, and moving-obstacle files from before CR counted first violations only
+    (`_signature`). current_only=False keeps files of any policy or planner parameters (for
     comparing two result folders with each other: studies/agree.py)."""
     res, stale = {}, []
     for m in methods:
@@ -367,6 +368,9 @@ def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]
                 continue
             if pdigest is not None and (r.get("signature") or {}).get("planner") != pdigest:
                 stale.append(run_name(m, c) + " (other planner parameters)")
+                continue
+            if c.dynamic and (r.get("signature") or {}).get("cr_events") != "first":
+                stale.append(run_name(m, c) + " (CR counted re-hits of frozen drones)")
                 continue
             res.setdefault(m, {})[c.key] = r
     return res, stale
@@ -408,7 +412,7 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
     if summary and summary.get("skipped"):
         head += ["Not run: " + "; ".join(f"`{m}` ({why})" for m, why in summary["skipped"].items()), ""]
     if stale:
-        head += [f"Left out: {len(stale)} run file(s) made with another policy, planner parameters or protocol "
+        head += [f"Left out: {len(stale)} run file(s) made with another policy, planner parameters, protocol or CR rule "
                  f"than the current one ({', '.join(stale)}); rerun the sweep to replace them.", ""]
     all_cols = [tables.Column(c.key, c.key, c.key) for c in cfgs]
     timing = ["", "**Success with arrival (%)** (reached the goal within the episode and never violated the margin; "
