@@ -180,9 +180,9 @@ def test_registry_and_protocol():
     assert make("dcbf", alpha1=3.0).alpha1 == 3.0
 
 
-# dcbf (a CBF-QP) and apf (a potential field) in the default suite; the other five (about 35 s each on two cores)
-# in the slow tier (`make test-slow`).
-DEFAULT_SCENES = ("dcbf", "apf")
+# apf (a potential field) in the default suite; the other six (35–50 s each on two cores) in the slow tier
+# (`make test-slow`).
+DEFAULT_SCENES = ("apf",)
 
 
 @pytest.mark.parametrize("name", [n if n in DEFAULT_SCENES else pytest.param(n, marks=pytest.mark.slow) for n in NAMES])
@@ -331,3 +331,5 @@ def test_goal_controller_collides_head_on():
     res = episode.run_episode(build_world(start, start[::-1].copy()), make("goal"), seed=0, dyn=DYN,
                               ev=EvalConfig(speed_mps=2.0, episode_s=6.0), progress=False)
     assert res.metrics["sr"] == 0.0
+    # both first violations are with the other drone (no obstacle; the floor is 2 m below)
+    assert (res.metrics["n_first_drone"], res.metrics["n_first_obstacle"], res.metrics["n_first_floor"]) == (2, 0, 0)

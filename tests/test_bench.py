@@ -6,9 +6,12 @@ import json
 import os
 import sys
 
+import pytest
+
 BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench")
 
 
+@pytest.mark.slow  # the bench script run whole: end to end
 def test_sensing_parts_writes_every_part(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(BENCH)
     import bench_sensing_parts
@@ -49,6 +52,7 @@ def test_compare_runs_tables_equal_iteration_windows_and_plots(tmp_path, monkeyp
     sys.modules.pop("compare_runs", None)
 
 
+@pytest.mark.slow  # the bench script run whole: end to end
 def test_stitch_bench_times_both_orders_and_finds_them_equal(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(BENCH)
     import bench_stitch

@@ -39,6 +39,7 @@ def test_kernel_matches_mj_ray_every_type_interpret():
     assert (ref < D_MAX).mean() > 0.3 and (ref == D_MAX).any(), "scene must have hits and misses"
 
 
+@pytest.mark.slow  # the interpret-mode kernel over vmapped worlds (parity stays in the default tier)
 def test_kernel_self_index_subset_and_vmap_over_worlds():
     """Rows for a subset of drones see everyone but themselves; per-world sizes under vmap are honoured."""
     sensor = SensorConfig(width=8, height=8, fov_deg=100.0)
@@ -113,6 +114,7 @@ def test_kernel_matches_mj_ray_on_gpu(seed):
     assert (np.abs(got - ref) <= TOL_M).mean() >= 0.9999
 
 
+@pytest.mark.slow  # depth exports through the CLI with both backends: end to end
 def test_depth_export_backends_agree_and_cli_backend_option(tmp_path, monkeypatch):
     from panodp_mjx import cli
     from panodp_mjx.sim import depth_export

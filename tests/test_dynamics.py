@@ -150,6 +150,7 @@ def test_param_sampling_ranges_and_vmap_over_worlds():
     assert np.unique(np.round(np.asarray(thrust[:, :, 0]), 6)).size == 6
 
 
+@pytest.mark.slow  # four physics variants compiled: end to end
 def test_jacobian_and_implicit_damping_options():
     """dyn.jacobian picks MJX's mass-matrix layout (sparse flies the same trajectory as dense); implicit_damping
     false integrates the drag explicitly (mjDSBL_EULERDAMP): a slightly different path, the same terminal

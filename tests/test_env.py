@@ -106,6 +106,7 @@ def moving():
     return env, mx, start, run, run(mx, *start, jnp.int32(15))  # an int32 limit, as below: one compile
 
 
+@pytest.mark.slow  # a whole recorded rollout with moving obstacles: end to end
 def test_rollout_records_every_step_and_stops_at_its_limit(moving):
     env, mx, start, run, (end, _, outs) = moving
     pos = lambda s: np.asarray(dynamics.pos_vel(mx, s.d, env.info)[0])
@@ -117,6 +118,7 @@ def test_rollout_records_every_step_and_stops_at_its_limit(moving):
     np.testing.assert_array_equal(pos(stopped), np.asarray(outs.pos_w[4]))
 
 
+@pytest.mark.slow  # shares that rollout: end to end
 def test_moving_obstacles_move_during_a_rollout_and_report_their_velocity(moving):
     env, mx, (state, _, _), _, (state1, _, _) = moving
     info = env.info

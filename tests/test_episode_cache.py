@@ -29,6 +29,7 @@ def _world(seed, n=6, density=1.0):
     return layouts.make_scene(SceneConfig(n_agents=n, density=density, seed=seed), DYN)
 
 
+@pytest.mark.slow  # three maps compiled and flown twice: end to end
 def test_maps_of_one_configuration_share_one_compile_and_match_uncached_runs():
     cache, ctrl = episode.RolloutCache(), CountingGoal()
     worlds = [_world(s) for s in (0, 1, 2)]
@@ -44,6 +45,7 @@ def test_maps_of_one_configuration_share_one_compile_and_match_uncached_runs():
         np.testing.assert_allclose(cached[1].metrics[k], fresh.metrics[k], rtol=1e-6, atol=1e-6)
 
 
+@pytest.mark.slow  # two episode compiles: end to end
 def test_different_obstacle_counts_do_not_share_a_compile():
     # a has the structure of the maps above (density 1): its rollout is the one the session's compilation cache
     # already holds; b (density 2) has more obstacles and must get its own compile.

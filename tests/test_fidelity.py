@@ -92,6 +92,7 @@ def concat_export(tmp_path_factory):
     return run_dir
 
 
+@pytest.mark.slow  # the concat-MLP variant built, run and wrapped: end to end
 def test_concat_mlp_inference_and_controller(concat_export):
     run_dir = concat_export
     pol = inference.load_policy(os.path.join(run_dir, "policy"))

@@ -387,7 +387,9 @@ def test_accumulator_matches_episode_metrics_in_scan():
         ref = metrics.episode_metrics(v, arrived_now, speed, dt, active, flying=flying if use_flying else None,
                                       freeze=freeze)
         got = metrics.to_floats(run(v, arrived_now, speed, flying, use_flying, freeze))
-        assert set(got) == set(ref) and set(metrics.METRIC_KEYS) <= set(ref)
+        causes = {f"n_first_{c}" for c in metrics.CAUSES[1:]}
+        assert set(got) == set(ref) | causes and set(metrics.METRIC_KEYS) <= set(ref)
+        assert all(got[c] == 0 for c in causes)  # no cause given: every first violation counts as unknown
         assert ref["n_collided"] > 0 and 0 < ref["sr"] < 1
         assert (ref["n_events"] == ref["n_collided"]) if freeze else (ref["n_events"] > ref["n_collided"])
         for k in ref:
@@ -400,6 +402,32 @@ def test_accumulator_matches_episode_metrics_in_scan():
     ref = metrics.episode_metrics(v, arrived_now, speed, dt, active)
     for k in ref:
         assert got[k] == pytest.approx(ref[k], rel=1e-5, abs=1e-6), k
+
+
+def test_first_violation_cause_is_kept_per_agent():
+    # Four agents: 0 grazes a drone then later the floor (first cause: drone), 1 hits an obstacle, 2 the floor,
+    # 3 never violates. The cause is the smallest clearance at the sample of the first violation.
+    far = jnp.full((4,), 9.0)
+    samples = [
+        metrics.Clearance(drone=jnp.array([0.05, 9.0, 9.0, 9.0]), obstacle=far, floor=far),
+        metrics.Clearance(drone=far, obstacle=jnp.array([9.0, 0.02, 9.0, 9.0]),
+                          floor=jnp.array([0.01, 0.5, 9.0, 9.0])),
+        metrics.Clearance(drone=jnp.array([9.0, 9.0, 0.08, 9.0]), obstacle=jnp.array([9.0, 9.0, 0.06, 9.0]),
+                          floor=jnp.array([9.0, 0.0, 0.03, 9.0])),
+    ]
+    acc = metrics.MetricAccumulator.init(4)
+    for k, c in enumerate(samples):
+        acc = acc.update(c.total < 0.1, jnp.zeros(4, bool), jnp.ones(4), (k + 1) * 0.1, freeze=True,
+                         cause=metrics.violation_cause(c))
+    assert acc.first_cause.tolist() == [1, 2, 3, 0]
+    m = metrics.to_floats(acc.finalize(0.3))
+    assert (m["n_first_drone"], m["n_first_obstacle"], m["n_first_floor"]) == (1, 1, 1) and m["n_collided"] == 3
+    # an inactive agent's first violation is not counted
+    acc = metrics.MetricAccumulator.init(4, jnp.array([True, False, True, True]))
+    for k, c in enumerate(samples):
+        acc = acc.update(c.total < 0.1, jnp.zeros(4, bool), jnp.ones(4), (k + 1) * 0.1, cause=metrics.violation_cause(c))
+    m = metrics.to_floats(acc.finalize(0.3))
+    assert (m["n_first_drone"], m["n_first_obstacle"], m["n_first_floor"]) == (1, 0, 1)
 
 
 def test_episode_metrics_jax_inputs_are_jittable():

@@ -149,6 +149,7 @@ def test_small_render_decodes_back(tmp_path):
     assert not np.array_equal(video[0][:40], video[-1][:40])  # the HUD clock (and drones) change
 
 
+@pytest.mark.slow  # simulate, save and render a trajectory: end to end
 def test_saved_trajectory_round_trip_and_mismatch(tmp_path):
     from panodp_mjx.studies import episode
     from panodp_mjx.sim import layouts

@@ -86,6 +86,16 @@ def test_sr_arrival_and_timing_tables():
     assert t[2] == "| D-CBF | 12.3 | – |" and t[3] == "| Goal, no avoidance (ref.) | – | 3.0 |"
 
 
+def test_first_violation_cause_table():
+    rows = [{"n_first_drone": 1, "n_first_obstacle": 2, "n_first_floor": 5},
+            {"n_first_drone": 0, "n_first_obstacle": 0, "n_first_floor": 0}]
+    res = {"dcbf": {"c1": {"maps": rows}, "c2": {"maps": [{"sr": 1.0}]}},  # c2: a file from before the record
+           "goal": {"c1": {"maps": [{"n_first_drone": 0, "n_first_obstacle": 0, "n_first_floor": 0}]}}}
+    md = tables.render_cause_markdown(res, PANEL.columns, methods=["dcbf", "goal"]).strip().split("\n")
+    assert md[2] == "| D-CBF | 12 / 25 / 62 | – |"  # 1, 2, 5 of 8 first violations
+    assert md[3] == "| Goal, no avoidance (ref.) | – | – |"  # nobody violated
+
+
 def test_latex_panels_of_different_widths_pad():
     p2 = tables.Panel("(b)", "(b)", (tables.Column("c1", "x", "x"),))
     tex = tables.render_latex({"dcbf": {"c1": _res(0.8, 0.1, 3.0)}}, [PANEL, p2])
@@ -150,6 +160,7 @@ def test_same_seed_same_map_for_every_method():
 # Sweep driver: writes JSON + tables, resumes
 
 
+@pytest.mark.slow  # a whole quick sweep, written and resumed: end to end
 def test_quick_sweep_writes_and_resumes(tmp_path):
     cfg = stress.RunConfig(8, 0.5, None)
     panels = [stress._panel("a", "(a) tiny", "(a) tiny", [(cfg, "N=8", "$N=8$")])]
@@ -352,6 +363,7 @@ def test_veer_right_left_vertical_and_not_head_on():
     assert occlusion.binomial_two_sided_p(10, 10) == pytest.approx(2 / 1024)
 
 
+@pytest.mark.slow  # single-drone layouts flown: end to end
 def test_single_drone_layouts_split_worlds():
     import jax
     from panodp_mjx.sim import train_worlds
@@ -543,7 +555,7 @@ def test_dynamic_panel_is_extra_and_selectable():
     assert not {"dynamic_fraction", "cr_events"} & set(stress._signature(static, 1, 0, ev, dyn))
     assert stress._signature(moving, 1, 0, ev, dyn)["dynamic_fraction"] == 0.25
     # moving cells record CR's event rule: a file from before it (re-hits of frozen drones counted) is stale
-    assert stress._signature(moving, 1, 0, ev, dyn)["cr_events"] == "first"
+    assert stress._signature(moving, 1, 0, ev, dyn)["cr_events"] == stress.CR_EVENTS
     old = {k: v for k, v in stress._signature(moving, 1, 0, ev, dyn).items() if k != "cr_events"}
     assert not stress.signature_matches(old, stress._signature(moving, 1, 0, ev, dyn))
 
@@ -565,7 +577,7 @@ def test_moving_cells_from_before_the_cr_rule_are_left_out_of_tables(tmp_path):
     out, dwa = str(tmp_path), {"planner": stress.planner_digest("dwa")}
     _run_file(out, "dwa", static, row, dwa)
     _run_file(out, "dwa", moving, row, dwa)  # old rule: no "cr_events"
-    _run_file(out, "apf", moving, row, {"planner": stress.planner_digest("apf"), "cr_events": "first"})
+    _run_file(out, "apf", moving, row, {"planner": stress.planner_digest("apf"), "cr_events": stress.CR_EVENTS})
     res, stale = stress.load_results(out, ["dwa", "apf"], [static, moving])
     assert set(res["dwa"]) == {static.key} and set(res["apf"]) == {moving.key}
     assert stale == ["dwa__N8_rho0.5_vrand_dyn0.5 (CR counted re-hits of frozen drones)"]

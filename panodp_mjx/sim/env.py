@@ -262,13 +262,6 @@ def observe(env: Env, mx: mjx.Model, state: EnvState, need_image: bool, rng: jax
                        panorama=image, depth=depth if keep_depth else None)
 
 
-def clearances(env: Env, mx: mjx.Model, d: mjx.Data, active: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """(clearance to nearest other drone, clearance to nearest obstacle or floor), (N,) each, metres."""
-    pos, _ = dynamics.pos_vel(mx, d, env.info)
-    c = metrics.clearance_terms(env.obstacles, mx, d, pos, env.info.drone_radius, active)
-    return c.drone, jnp.minimum(c.obstacle, c.floor)
-
-
 def _steer_yaw(yaw: jax.Array, pos: jax.Array, goal: jax.Array, max_step: float) -> jax.Array:
     delta = goal - pos
     target = jnp.arctan2(delta[:, 1], delta[:, 0])
@@ -302,7 +295,8 @@ def apply_action(env: Env, mx: mjx.Model, state: EnvState, accel_w: jax.Array, r
         d = mjx.kinematics(mx, d)
 
     pos, vel = dynamics.pos_vel(mx, d, info)
-    c_drone, c_obs = clearances(env, mx, d, state.active)
+    c = metrics.clearance_terms(env.obstacles, mx, d, pos, info.drone_radius, state.active)
+    c_drone, c_obs = c.drone, jnp.minimum(c.obstacle, c.floor)
     violation = (jnp.minimum(c_drone, c_obs) < state.margin) & state.active
     flying = state.active & ~state.frozen & ~state.arrived
     dist_goal = jnp.linalg.norm(pos - state.goal_w, axis=-1)
@@ -310,7 +304,7 @@ def apply_action(env: Env, mx: mjx.Model, state: EnvState, accel_w: jax.Array, r
     frozen = state.frozen | (violation if env.freeze_on_collision else False)
     speed = jnp.linalg.norm(vel, axis=-1)
     acc = metrics.MetricAccumulator.update(state.acc, violation, arrived, speed, t_next, flying,
-                                         freeze=env.freeze_on_collision)
+                                         freeze=env.freeze_on_collision, cause=metrics.violation_cause(c))
     yaw = _steer_yaw(state.yaw, pos, state.goal_w, dyn.yaw_rate_radps * dyn.ctrl_dt)
     new = state.replace(d=d, yaw=yaw, frozen=frozen, arrived=arrived, step=state.step + 1, acc=acc,
                         prev_accel_w=accel_w)

@@ -16,6 +16,8 @@ Metric definitions (paper Sec. IV, "Metrics"); a *violation* of agent i at a sam
   With static obstacles this changes nothing (a frozen drone stays in violation, so it has no second
   not-violating -> violating transition); with moving obstacles CR becomes the first-collision rate.
 * MFCT = mean over the agents that ever violate of the time of their first violation; episode_s if none does.
+* n_first_drone / n_first_obstacle / n_first_floor (`MetricAccumulator` only, when `update` gets `cause`):
+  agents whose first violation had its smallest clearance to a drone / an obstacle / the floor.
 * arrival = fraction of agents that were within the arrive radius of their goal at *some* sample (an agent
   that reached its goal and was hit afterwards still counts; with freeze-on-collision a collider cannot
   arrive afterwards). `arrival_safe` = arrived and never violated.
@@ -324,6 +326,15 @@ class Clearance:
         return jnp.minimum(jnp.minimum(self.drone, self.obstacle), self.floor)
 
 
+CAUSES = ("unknown", "drone", "obstacle", "floor")  # MetricAccumulator.first_cause codes
+
+
+def violation_cause(c: Clearance) -> jax.Array:
+    """(N,) int32 `CAUSES` index of the smallest of each drone's three clearances (ties: drone, then obstacle)."""
+    stacked = jnp.stack([c.drone, c.obstacle, c.floor], axis=-1)
+    return (jnp.argmin(stacked, axis=-1) + 1).astype(jnp.int32)
+
+
 def clearance_terms(og: ObstacleGeoms, mx: Any, d_or_poses: Any, pos_w: jax.Array, radius: jax.Array | float,
                     active: jax.Array | None = None, chunk: int = 0) -> Clearance:
     """Clearance of each drone to the other drones, to the obstacles and to the floor, separately.
@@ -475,7 +486,8 @@ class MetricAccumulator:
     """Running episode statistics of one world, updated once per sample inside lax.scan (no (T, N) storage).
 
     ever_violated, prev_violation, arrived, active: (N,) bool; first_violation_t, speed_sum: (N,) float32
-    (seconds, m/s summed); flying_steps: (N,) int32; n_events: () int32.
+    (seconds, m/s summed); flying_steps: (N,) int32; n_events: () int32; first_cause: (N,) int32, what the
+    agent's first violation was with (`CAUSES`: 0 not given / no violation, 1 drone, 2 obstacle, 3 floor).
     """
 
     ever_violated: jax.Array
@@ -486,6 +498,7 @@ class MetricAccumulator:
     speed_sum: jax.Array
     flying_steps: jax.Array
     active: jax.Array
+    first_cause: jax.Array
 
     @classmethod
     def init(cls, n: int, active: jax.Array | None = None) -> "MetricAccumulator":
@@ -494,10 +507,12 @@ class MetricAccumulator:
         return cls(ever_violated=f, first_violation_t=jnp.zeros((n,), jnp.float32), prev_violation=f,
                    n_events=jnp.zeros((), jnp.int32), arrived=f, speed_sum=jnp.zeros((n,), jnp.float32),
                    flying_steps=jnp.zeros((n,), jnp.int32),
-                   active=jnp.ones((n,), bool) if active is None else jnp.asarray(active, bool))
+                   active=jnp.ones((n,), bool) if active is None else jnp.asarray(active, bool),
+                   first_cause=jnp.zeros((n,), jnp.int32))
 
     def update(self, violation: jax.Array, arrived_now: jax.Array, speed: jax.Array, t: jax.Array | float,
-               flying: jax.Array | None = None, freeze: bool = False) -> "MetricAccumulator":
+               flying: jax.Array | None = None, freeze: bool = False, cause: jax.Array | None = None
+               ) -> "MetricAccumulator":
         """Adds one sample.
 
         Args:
@@ -508,6 +523,8 @@ class MetricAccumulator:
           flying: (N,) bool sample enters the speed average; default: not yet arrived at an earlier sample and
             not yet violated at an earlier sample (the same default as `episode_metrics`).
           freeze: agents freeze at their first violation: only it is counted as an event (module doc, CR).
+          cause: (N,) int, the `CAUSES` index of what each agent's clearance is smallest to at this sample
+            (`violation_cause`); kept for an agent's first violation. None: not recorded (counted as 0).
         """
         acc = self
         v = jnp.asarray(violation, bool) & acc.active
@@ -524,6 +541,8 @@ class MetricAccumulator:
             arrived=acc.arrived | (jnp.asarray(arrived_now, bool) & acc.active),
             speed_sum=acc.speed_sum + jnp.where(flying, jnp.asarray(speed, jnp.float32), 0.0),
             flying_steps=acc.flying_steps + flying.astype(jnp.int32),
+            first_cause=acc.first_cause if cause is None else
+            jnp.where(new_first, jnp.asarray(cause, jnp.int32), acc.first_cause),
         )
 
     def finalize(self, episode_s: float | jax.Array, active: jax.Array | None = None) -> dict:
@@ -533,8 +552,12 @@ class MetricAccumulator:
         """
         acc = self
         act = acc.active if active is None else jnp.asarray(active, bool)
-        return _summary(jnp, acc.ever_violated, acc.first_violation_t, acc.n_events, acc.arrived, acc.speed_sum,
-                        acc.flying_steps, act, jnp.asarray(episode_s, jnp.float32))
+        m = _summary(jnp, acc.ever_violated, acc.first_violation_t, acc.n_events, acc.arrived, acc.speed_sum,
+                     acc.flying_steps, act, jnp.asarray(episode_s, jnp.float32))
+        first = acc.ever_violated & act
+        for k, name in enumerate(CAUSES[1:], start=1):
+            m[f"n_first_{name}"] = jnp.sum(first & (acc.first_cause == k))
+        return m
 
 
 def to_floats(m: dict) -> dict:

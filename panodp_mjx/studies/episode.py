@@ -343,6 +343,7 @@ def evaluate(
     for s, res in zip(seeds, results):
         row = {k: res.metrics[k] for k in METRIC_KEYS}
         row.update(n_collided=res.metrics.get("n_collided"), episode_s=res.metrics.get("episode_s"),
+                   **{f"n_first_{c}": res.metrics.get(f"n_first_{c}") for c in metrics.CAUSES[1:]},
                    wall_s=res.wall_s, steps=res.steps, seed=s, batched=batchable)
         per_map.append(row)
     mean = {k: float(np.mean([r[k] for r in per_map])) for k in METRIC_KEYS}
@@ -480,6 +481,10 @@ def format_table(result: dict) -> str:
                  f"{safe(m):9.1f} {m['speed']:7.2f}")
     lines.append(f"{'std':>5} {100 * s['sr']:7.1f} {s['cr']:7.3f} {s['mfct']:8.1f} {100 * s['arrival']:9.1f} "
                  f"{safe(s):9.1f} {s['speed']:7.2f}")
+    causes = [int(sum(r.get(f"n_first_{c}") or 0 for r in result["maps"])) for c in metrics.CAUSES[1:]]
+    if sum(causes):
+        lines.append("first violations by what they hit, all maps: " + ", ".join(
+            f"{c} {n}" for n, c in zip(causes, metrics.CAUSES[1:])))
     return "\n".join(lines)
 
 

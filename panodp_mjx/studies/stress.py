@@ -113,6 +113,9 @@ def paper_panels() -> list[tuple[str, tables.Panel, list[RunConfig]]]:
 
 
 DYNAMIC_FRACTIONS = (0.25, 0.5)
+# How CR counts events in cells with moving obstacles, recorded in their signature: "first" = a frozen drone's
+# first violation only (`metrics` module doc). Run files without it counted re-hits of frozen drones.
+CR_EVENTS = "first"
 
 
 def dynamic_panel(n_agents: int = 256, quick: bool = False) -> tuple[str, tables.Panel, list[RunConfig]]:
@@ -210,8 +213,8 @@ def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: Dynami
     of one protocol never stands for another's cell. v1 files written before protocols existed carry no
     "protocol" key and still match v1 (`signature_matches`). The moving-obstacle fraction and a policy margin
     input other than the margin enter only when set, so the static cells keep their earlier signatures. Cells with
-    moving obstacles also record how CR counts events (`"cr_events": "first"`: a frozen drone's first violation
-    only, `metrics` module doc); files from before that rule counted re-hits of frozen drones and no longer match.
+    moving obstacles also record how CR counts events (`"cr_events": CR_EVENTS`); files from before that rule
+    counted re-hits of frozen drones and no longer match.
     With static obstacles the two counts are equal, so those cells keep their signatures."""
     protocol = protocol or get_protocol(None)
     sig = {"agents": cfg.n_agents, "density": cfg.density, "speed": cfg.speed, "maps": maps, "seed": seed,
@@ -219,7 +222,7 @@ def _signature(cfg: RunConfig, maps: int, seed: int, ev: EvalConfig, dyn: Dynami
            "margin_m": ev.margin_m, "max_speed_mps": list(dyn.max_speed_mps), "protocol": protocol.name}
     if cfg.dynamic:
         sig["dynamic_fraction"] = cfg.dynamic
-        sig["cr_events"] = "first"
+        sig["cr_events"] = CR_EVENTS
     if ev.input_margin_m is not None:
         sig["input_margin_m"] = ev.input_margin_m
     if protocol.name != "v1":
@@ -369,7 +372,7 @@ def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]
             if pdigest is not None and (r.get("signature") or {}).get("planner") != pdigest:
                 stale.append(run_name(m, c) + " (other planner parameters)")
                 continue
-            if c.dynamic and (r.get("signature") or {}).get("cr_events") != "first":
+            if c.dynamic and (r.get("signature") or {}).get("cr_events") != CR_EVENTS:
                 stale.append(run_name(m, c) + " (CR counted re-hits of frozen drones)")
                 continue
             res.setdefault(m, {})[c.key] = r
@@ -420,6 +423,8 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
               "", "**SR / arrival / success-with-arrival (%), mean over maps, every configuration** (arrival: "
               "reached the goal within the episode, collided or not; success-with-arrival: reached the goal and "
               "never violated the margin)", "", tables.render_sr_arrival_markdown(res, all_cols, methods=shown),
+              "", "**What the first violations hit: drone / obstacle / floor (% of all first violations over the maps; "
+              "– for run files written before this was recorded)**", "", tables.render_cause_markdown(res, all_cols, methods=shown),
               "", "**Wall seconds per episode (includes JIT compile; device as in the run files)**", "",
               tables.render_timing_markdown(res, all_cols, methods=shown)]
     stem = os.path.join(out_dir, "stress_table" + file_suffix(panels))

@@ -278,3 +278,17 @@ def render_sr_arrival_markdown(results: Mapping, columns: Sequence[Column], meth
             return None
         return f"{100 * sr:.1f} / {100 * arr:.1f} / " + (f"{100 * safe:.1f}" if _finite(safe) else "–")
     return render_value_markdown(results, columns, sr_arr, methods, labels)
+
+
+def render_cause_markdown(results: Mapping, columns: Sequence[Column], methods: Sequence[str] | None = None,
+                          labels: Mapping[str, str] | None = None) -> str:
+    """A Markdown table of "drone / obstacle / floor": what the first violations hit, in % of every map's first
+    violations together (`n_first_*` of the map rows), per method and column. "–" where no drone violated or the
+    run file is older than the record (written before 2026-12-17)."""
+    def causes(r):
+        rows = r.get("maps", [])
+        n = [sum(m.get(f"n_first_{c}") or 0 for m in rows) for c in ("drone", "obstacle", "floor")]
+        if not rows or any(m.get("n_first_drone") is None for m in rows) or sum(n) == 0:
+            return None
+        return " / ".join(f"{100 * k / sum(n):.0f}" for k in n)
+    return render_value_markdown(results, columns, causes, methods, labels)
