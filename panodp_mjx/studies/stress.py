@@ -20,7 +20,8 @@ it is identical across methods too.
       (scene.py's mocap motion). Tables of a panel set with (d): stress_table_<ids>.md / .tex.
 
 Methods: the paper's (the privileged planners with their frozen literature / default parameters), then the
-reference rows `<planner>_tuned` (the settings chosen earlier on the reported maps), orca and goal, never ranked.
+reference rows `<planner>_tuned` (the settings chosen earlier on the reported maps: the floor barrier, and
+alpha2 = 3 for dcbf / cbfaf), orca and goal, never ranked.
 `bench stress --margins 0,0.1,0.2` (StressConfig.margins): the margin table instead (panodp_mjx/studies/margins.py,
 `margins.run(cfg)`; cli.py dispatches to it).
 
@@ -410,7 +411,8 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
             "Cells: mean ± std over maps (population std). **Bold** = best, <ins>underline</ins> = second per "
             "column among the ranked methods; reference rows are not ranked. Privileged planners read neighbour and "
             "obstacle state (exact, within r_s = 24 m) and run their frozen literature / default parameters; "
-            "`<planner> tuned` rows are the settings chosen earlier on the reported maps (docs/BASELINES.md). "
+            "`<planner> tuned` rows are the settings chosen earlier on the reported maps: the shared floor barrier "
+            "for every planner, and α₂ = 3 /s for D-CBF and CBF-AF (docs/BASELINES.md). "
             "PanoDP / DPD† use onboard depth only.", ""]
     if summary and summary.get("skipped"):
         head += ["Not run: " + "; ".join(f"`{m}` ({why})" for m, why in summary["skipped"].items()), ""]
