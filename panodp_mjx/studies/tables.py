@@ -28,6 +28,8 @@ import dataclasses
 import math
 from typing import Callable, Iterable, Mapping, Sequence
 
+from panodp_mjx.sim.metrics import CAUSES
+
 
 @dataclasses.dataclass(frozen=True)
 class Metric:
@@ -287,7 +289,7 @@ def render_cause_markdown(results: Mapping, columns: Sequence[Column], methods: 
     run file is older than the record (written before 2026-12-17)."""
     def causes(r):
         rows = r.get("maps", [])
-        n = [sum(m.get(f"n_first_{c}") or 0 for m in rows) for c in ("drone", "obstacle", "floor")]
+        n = [sum(m.get(f"n_first_{c}") or 0 for m in rows) for c in CAUSES[1:]]
         if not rows or any(m.get("n_first_drone") is None for m in rows) or sum(n) == 0:
             return None
         return " / ".join(f"{100 * k / sum(n):.0f}" for k in n)
