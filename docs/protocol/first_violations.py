@@ -13,7 +13,7 @@ import json
 import os
 import sys
 
-from panodp_mjx.sim.metrics import CAUSES
+from panodp_mjx.sim.metrics import first_violation_counts
 from panodp_mjx.studies import episode
 from panodp_mjx.studies.protocol import get_protocol
 
@@ -32,8 +32,7 @@ def run(method: str, seeds: list[int], agents: int, protocol: str) -> dict:
 
 
 def row(method: str, res: dict) -> str:
-    maps = res["maps"]
-    n = [int(sum(m[f"n_first_{c}"] for m in maps)) for c in CAUSES[1:]]
+    n = first_violation_counts(res["maps"])
     floor = f"{100 * n[2] / sum(n):.0f}" if sum(n) else "–"
     return (f"| {method} | {100 * res['mean']['sr']:.1f} ± {100 * res['std']['sr']:.1f} | {res['mean']['mfct']:.1f} | "
             f"{sum(n)} | {n[0]} | {n[1]} | {n[2]} | {floor} |")

@@ -329,6 +329,14 @@ class Clearance:
 CAUSES = ("unknown", "drone", "obstacle", "floor")  # MetricAccumulator.first_cause codes
 
 
+def first_violation_counts(rows) -> list[int] | None:
+    """[drone, obstacle, floor] first violations summed over metric dicts (map rows with `n_first_*`); None if a
+    row lacks the record (written before it existed) or there are no rows."""
+    if not rows or any(r.get(f"n_first_{CAUSES[1]}") is None for r in rows):
+        return None
+    return [int(sum(r[f"n_first_{c}"] for r in rows)) for c in CAUSES[1:]]
+
+
 def violation_cause(c: Clearance) -> jax.Array:
     """(N,) int32 `CAUSES` index of the smallest of each drone's three clearances (ties: drone, then obstacle)."""
     stacked = jnp.stack([c.drone, c.obstacle, c.floor], axis=-1)

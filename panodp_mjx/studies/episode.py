@@ -481,8 +481,8 @@ def format_table(result: dict) -> str:
                  f"{safe(m):9.1f} {m['speed']:7.2f}")
     lines.append(f"{'std':>5} {100 * s['sr']:7.1f} {s['cr']:7.3f} {s['mfct']:8.1f} {100 * s['arrival']:9.1f} "
                  f"{safe(s):9.1f} {s['speed']:7.2f}")
-    causes = [int(sum(r.get(f"n_first_{c}") or 0 for r in result["maps"])) for c in metrics.CAUSES[1:]]
-    if sum(causes):
+    causes = metrics.first_violation_counts(result["maps"])
+    if causes and sum(causes):
         lines.append("first violations by what they hit, all maps: " + ", ".join(
             f"{c} {n}" for n, c in zip(causes, metrics.CAUSES[1:])))
     return "\n".join(lines)

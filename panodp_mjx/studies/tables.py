@@ -28,7 +28,7 @@ import dataclasses
 import math
 from typing import Callable, Iterable, Mapping, Sequence
 
-from panodp_mjx.sim.metrics import CAUSES
+from panodp_mjx.sim.metrics import first_violation_counts
 
 
 @dataclasses.dataclass(frozen=True)
@@ -288,9 +288,8 @@ def render_cause_markdown(results: Mapping, columns: Sequence[Column], methods: 
     violations together (`n_first_*` of the map rows), per method and column. "–" where no drone violated or the
     run file is older than the record (written before 2026-12-17)."""
     def causes(r):
-        rows = r.get("maps", [])
-        n = [sum(m.get(f"n_first_{c}") or 0 for m in rows) for c in CAUSES[1:]]
-        if not rows or any(m.get("n_first_drone") is None for m in rows) or sum(n) == 0:
+        n = first_violation_counts(r.get("maps", []))
+        if not n or sum(n) == 0:
             return None
         return " / ".join(f"{100 * k / sum(n):.0f}" for k in n)
     return render_value_markdown(results, columns, causes, methods, labels)
