@@ -3,6 +3,8 @@ the drones leading, (..., H, W), then clamp, psi, noise and max-pool) against `p
 with the pixel axes leading until after the pool; the training path since 2026-12-17). Both vmapped over the W
 worlds like the training rollout, with the training noise, on random depth of the training layout
 (W worlds x 8 drones x 4 cameras). Prints and writes the median time of each and their largest difference.
+Three more rows split `panorama_input`'s time: without the noise, with the noise drawn by the `unsafe_rbg` PRNG
+instead of threefry (another stream of the same distribution), and the noise draw alone.
 
     python bench/bench_stitch.py [--worlds 128 --drones 8 --res 64 --repeats 20] [--json out.json]
 """
@@ -35,19 +37,24 @@ def main(argv=None) -> int:
     shape = (a.worlds, a.drones, sensor.n_cams, sensor.height, sensor.width)
     depth = jax.random.uniform(jax.random.PRNGKey(0), shape, jnp.float32, 0.2, 30.0)
     keys = jax.random.split(jax.random.PRNGKey(1), a.worlds)
-    ways = {
-        "preprocess(stitch)": lambda d, k: panorama.preprocess(panorama.stitch(st, d), pano, k),
-        "panorama_input": lambda d, k: panorama.panorama_input(st, d, pano, k),
+    rbg = jax.random.split(jax.random.key(1, impl="unsafe_rbg"), a.worlds)
+    noise_shape = (a.drones, pano.height, pano.width)
+    ways = {  # name: (function of (depth, key), keys)
+        "preprocess(stitch)": (lambda d, k: panorama.preprocess(panorama.stitch(st, d), pano, k), keys),
+        "panorama_input": (lambda d, k: panorama.panorama_input(st, d, pano, k), keys),
+        "panorama_input, no noise": (lambda d, k: panorama.panorama_input(st, d, pano, None), keys),
+        "panorama_input, unsafe_rbg noise": (lambda d, k: panorama.panorama_input(st, d, pano, k), rbg),
+        "noise draw alone": (lambda d, k: jax.random.normal(k, noise_shape, jnp.float32), keys),
     }
     rows, outs = [], {}
-    for name, fn in ways.items():
-        t = timed(jax.jit(jax.vmap(fn)), depth, keys, repeats=a.repeats)
+    for name, (fn, ks) in ways.items():
+        t = timed(jax.jit(jax.vmap(fn)), depth, ks, repeats=a.repeats)
         outs[name] = np.asarray(t.out)
         rows.append({"way": name, "ms": 1e3 * t.median_s, "compile_s": t.compile_s})
         print(f"  {name}: {1e3 * t.median_s:.3f} ms (compile {t.compile_s:.1f} s)", flush=True)
     diff = float(np.abs(outs["panorama_input"] - outs["preprocess(stitch)"]).max())
     print(f"device={device_kind()} worlds={a.worlds} drones={a.drones} res={a.res}: "
-          + ", ".join(f"{r['way']} {r['ms']:.3f} ms" for r in rows) + f"; max |difference| {diff:.2e}")
+          + ", ".join(f"{r['way']} {r['ms']:.3f} ms" for r in rows) + f"; max |difference| of the first two {diff:.2e}")
     if a.json:
         jsonio.write_json({"device": device_kind(), "date": today(), "worlds": a.worlds, "drones": a.drones,
                            "res": a.res, "pano_hw": [pano.height, pano.width], "rows": rows,

@@ -28,28 +28,6 @@ from panodp_mjx.learn import trainer
 PARTS = ("sensing", "stitch", "observe", "policy", "physics", "clearance", "losses", "optimizer")
 
 
-def _unroll_substeps() -> None:
-    """Experiment: dynamics.control_step with its sub-step scan unrolled (same arithmetic, no XLA loop)."""
-    from panodp_mjx.sim import dynamics
-    scan = jax.lax.scan
-
-    class _Lax:
-        def __getattr__(self, k):
-            return getattr(jax.lax, k)
-
-        @staticmethod
-        def scan(f, init, xs=None, length=None, **kw):
-            return scan(f, init, xs, length=length, unroll=True, **kw)
-
-    class _Jax:
-        lax = _Lax()
-
-        def __getattr__(self, k):
-            return getattr(jax, k)
-
-    dynamics.jax = _Jax()
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--config", default="panodp")
@@ -60,8 +38,6 @@ def main(argv=None) -> int:
     p.add_argument("--substeps", type=int, default=None, help="physics sub-steps per control step (default: config)")
     p.add_argument("--trace", default=None, help="save a jax.profiler trace of one timed iteration under DIR")
     p.add_argument("--hlo-dump", default=None, help="XLA's optimized-HLO dump folder, to attribute the trace")
-    p.add_argument("--unroll-substeps", action="store_true",
-                   help="experiment: the physics sub-steps as straight-line code instead of a lax.scan")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override (repeatable)")
     p.add_argument("--json", default=None)
     a = p.parse_args(argv)
@@ -71,8 +47,6 @@ def main(argv=None) -> int:
         tc = dataclasses.replace(tc, sensor=dataclasses.replace(tc.sensor, backend=a.backend))
     if a.substeps:
         tc = dataclasses.replace(tc, dyn=dataclasses.replace(tc.dyn, n_substeps=a.substeps))
-    if a.unroll_substeps:
-        _unroll_substeps()
     tr = training.make_trainer(tc)
     ts = tr.init_state()
     t0 = time.perf_counter()

@@ -200,7 +200,7 @@ task_kernel() {
 
 # iteration: where a paper-size training iteration (B = 1024, T = 165, four 64 x 64 cameras, kernel) spends its time,
 # and what cuts it. VARIANTS: space-separated names, each one bench_train.py run of T_VAR seconds (default 80):
-#   base (the config as it is), policy (remat: policy), unroll (sub-steps unrolled), cmdbuf (XLA command buffers
+#   base (the config as it is), policy (remat: policy), unroll (dyn.unroll_substeps), cmdbuf (XLA command buffers
 #   for loops: CUDA graphs), cbunroll (cmdbuf with XLA unrolling the loops inside the graphs), sparse (MJX's sparse
 #   mass matrix: dyn.jacobian=sparse), explicit (explicit drag: dyn.implicit_damping=false) and '+'-joined
 #   combinations (policy+unroll+cmdbuf). B, H: batch and horizon (default 1024, 165). PROFILE=1 (default) first traces
@@ -225,7 +225,7 @@ task_iteration() {
   for v in ${VARIANTS:-base policy cmdbuf policy+unroll}; do
     args=""; flags="$XLA_FLAGS"
     case "+$v+" in *+policy+*) args="$args --set remat=policy" ;; esac
-    case "+$v+" in *+unroll+*) args="$args --unroll-substeps" ;; esac
+    case "+$v+" in *+unroll+*) args="$args --set dyn.unroll_substeps=true" ;; esac
     case "+$v+" in *+sparse+*) args="$args --set dyn.jacobian=sparse" ;; esac
     case "+$v+" in *+explicit+*) args="$args --set dyn.implicit_damping=false" ;; esac
     case "+$v+" in *+cmdbuf+*) flags="$flags $CMDBUF" ;; *+cbunroll+*) flags="$flags $CBUNROLL" ;; esac

@@ -292,6 +292,8 @@ class DynamicsConfig:
     i.e. worlds of under 20 drones, sparse from there), "dense" or "sparse". implicit_damping: Euler's implicit
     drag (MuJoCo's eulerdamp, one factorisation of M + dt D and two solves per sub-step); false integrates the
     drag explicitly (mjDSBL_EULERDAMP). Accuracy of each: docs/SPEED.md, "Sub-steps against accuracy".
+    unroll_substeps: the n_substeps `mjx.step` calls of a control step as straight-line code instead of a
+    `lax.scan` (the same arithmetic; on a GPU fewer, larger kernels and a longer compile: docs/SPEED.md).
     """
 
     ctrl_hz: float = 15.0
@@ -308,6 +310,7 @@ class DynamicsConfig:
     randomize: bool = True
     jacobian: str = "auto"
     implicit_damping: bool = True
+    unroll_substeps: bool = False
 
     @property
     def ctrl_dt(self) -> float:
@@ -330,6 +333,7 @@ class DynamicsConfig:
                "must be three non-negative numbers")
         _check(self.jacobian in JACOBIANS, c, "jacobian", f"{self.jacobian!r} is not one of {', '.join(JACOBIANS)}")
         _check(isinstance(self.implicit_damping, bool), c, "implicit_damping", "must be true or false")
+        _check(isinstance(self.unroll_substeps, bool), c, "unroll_substeps", "must be true or false")
 
 
 JACOBIANS = ("auto", "dense", "sparse")

@@ -60,7 +60,8 @@ def test_stitch_bench_times_both_orders_and_finds_them_equal(tmp_path, monkeypat
     assert bench_stitch.main(["--worlds", "2", "--drones", "2", "--res", "16", "--repeats", "1",
                               "--json", str(out)]) == 0
     res = json.loads(out.read_text())
-    assert [r["way"] for r in res["rows"]] == ["preprocess(stitch)", "panorama_input"]
+    assert [r["way"] for r in res["rows"]] == ["preprocess(stitch)", "panorama_input", "panorama_input, no noise",
+                                               "panorama_input, unsafe_rbg noise", "noise draw alone"]
     assert all(r["ms"] > 0 for r in res["rows"]) and res["max_abs_diff"] <= 1e-6
     sys.modules.pop("bench_stitch", None)
 

@@ -154,14 +154,15 @@ def test_param_sampling_ranges_and_vmap_over_worlds():
 def test_jacobian_and_implicit_damping_options():
     """dyn.jacobian picks MJX's mass-matrix layout (sparse flies the same trajectory as dense); implicit_damping
     false integrates the drag explicitly (mjDSBL_EULERDAMP): a slightly different path, the same terminal
-    velocity; an unknown layout is refused by name."""
+    velocity; unroll_substeps flies the scan's trajectory; an unknown layout is refused by name."""
     import mujoco
     start = np.array([[0.0, 0.0, 2.0], [3.0, 0.0, 2.0]])
     a = jnp.array([[1.2, 0.0, 0.5], [0.0, -0.8, 0.0]])
     drag = 0.4
     out = {}
     for key, kw in {"dense": {"jacobian": "dense"}, "sparse": {"jacobian": "sparse"},
-                    "explicit": {"jacobian": "dense", "implicit_damping": False}}.items():
+                    "explicit": {"jacobian": "dense", "implicit_damping": False},
+                    "unrolled": {"jacobian": "sparse", "unroll_substeps": True}}.items():
         dyn = DynamicsConfig(randomize=False, disturbance_std_mps2=0.0, **kw)
         w = build_world(start, start + 10.0, dyn=dyn)
         want = {"dense": mujoco.mjtJacobian.mjJAC_DENSE, "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}[kw["jacobian"]]
@@ -181,9 +182,12 @@ def test_jacobian_and_implicit_damping_options():
         d, path = fly(dynamics.init_data(mx, info, dyn))
         out[key] = (np.asarray(path), np.asarray(dynamics.pos_vel(mx, d, info)[1]))
     np.testing.assert_allclose(out["sparse"][0], out["dense"][0], atol=1e-4)
+    np.testing.assert_allclose(out["unrolled"][0], out["sparse"][0], atol=1e-5)
     gap = np.abs(out["explicit"][0] - out["dense"][0]).max()
     assert 1e-4 < gap < 0.05, gap
     for key in out:
         np.testing.assert_allclose(out[key][1], np.asarray(a) / drag, rtol=5e-3, atol=5e-3)
     with pytest.raises(Exception, match="DynamicsConfig.jacobian"):
         DynamicsConfig(jacobian="banded")
+    with pytest.raises(Exception, match="DynamicsConfig.unroll_substeps"):
+        DynamicsConfig(unroll_substeps="yes")

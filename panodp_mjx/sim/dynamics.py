@@ -127,7 +127,7 @@ def control_step(
     def sub(dd, _):
         return mjx.step(mx, dd), None
 
-    d, _ = jax.lax.scan(sub, d, None, length=dyn.n_substeps)
+    d, _ = jax.lax.scan(sub, d, None, length=dyn.n_substeps, unroll=dyn.unroll_substeps)
     return mjx.kinematics(mx, d)
 
 
