@@ -208,6 +208,8 @@ task_kernel() {
 #   (bench/profile_scopes.py); the dump itself stays on the machine. BIG="512 4096" then times the control steps of
 #   one circle-swap world of that many drones (bench_step.py --layout big, T_BIG seconds each).
 # STITCH=1 (default) first times the policy input both ways (bench_stitch.py, T_STITCH s, default 60).
+# CONFIG: the training config every run starts from (default panodp, the paper's; panodp_5k adds the speed options
+# dyn.jacobian=sparse, dyn.unroll_substeps=true and remat=policy, so its `base` is the fastest variant so far).
 CMDBUF="--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL"
 CBUNROLL="$CMDBUF --xla_gpu_command_buffer_unroll_loops=true"
 task_iteration() {
@@ -219,8 +221,8 @@ task_iteration() {
     # command buffers off: inside a CUDA graph the trace shows one command_buffer_* event, not its kernels; the
     # device time is the same (0.719 s off / 0.739 s on, H200, 2026-12-17), only the host launch gaps differ
     XLA_FLAGS="--xla_gpu_enable_command_buffer= --xla_dump_to=/tmp/hlo --xla_dump_hlo_as_text --xla_dump_hlo_module_re=train_step" \
-      q ${T_PROF:-170} python3 bench/bench_train.py --batch ${B:-1024} --horizon ${H:-165} --iters 1 --backend kernel \
-      --trace /tmp/trace --hlo-dump /tmp/hlo --json $O/profile_base.json
+      q ${T_PROF:-170} python3 bench/bench_train.py --config ${CONFIG:-panodp} --batch ${B:-1024} --horizon ${H:-165} --iters 1 \
+      --backend kernel --trace /tmp/trace --hlo-dump /tmp/hlo --json $O/profile_base.json
   fi
   for v in ${VARIANTS:-base policy cmdbuf policy+unroll}; do
     args=""; flags="$XLA_FLAGS"
@@ -229,8 +231,8 @@ task_iteration() {
     case "+$v+" in *+sparse+*) args="$args --set dyn.jacobian=sparse" ;; esac
     case "+$v+" in *+explicit+*) args="$args --set dyn.implicit_damping=false" ;; esac
     case "+$v+" in *+cmdbuf+*) flags="$flags $CMDBUF" ;; *+cbunroll+*) flags="$flags $CBUNROLL" ;; esac
-    XLA_FLAGS="$flags" q ${T_VAR:-80} python3 bench/bench_train.py --batch ${B:-1024} --horizon ${H:-165} --iters 2 \
-      --backend kernel $args --json $O/iter_$v.json
+    XLA_FLAGS="$flags" q ${T_VAR:-80} python3 bench/bench_train.py --config ${CONFIG:-panodp} --batch ${B:-1024} \
+      --horizon ${H:-165} --iters 2 --backend kernel $args --json $O/iter_$v.json
   done
   for n in $BIG; do  # BIG="512 4096": control steps/s (and compile time) of one circle-swap world of n drones
     q ${T_BIG:-120} python3 bench/bench_step.py --layout big --agents $n --steps 20 --backend kernel \
