@@ -288,8 +288,10 @@ class DynamicsConfig:
     (time constant 1/lag_rate) per axis; drag is -k_drag*(v - wind) per unit mass (joint damping + applied
     force). Randomised quantities are drawn per drone per episode from the given (min, max) ranges.
 
-    jacobian: MuJoCo's `opt.jacobian`, which picks MJX's mass-matrix layout: "auto" (MJX: dense below nv = 60,
-    i.e. worlds of under 20 drones, sparse from there), "dense" or "sparse". implicit_damping: Euler's implicit
+    jacobian: MuJoCo's `opt.jacobian`, which picks MJX's mass-matrix layout: "sparse" (the default: the drones'
+    mass matrix is diagonal, and the sparse path is faster on the GPU and the CPU alike, docs/SPEED.md), "dense"
+    or "auto" (MJX: dense below nv = 60, i.e. worlds of under 20 drones, sparse from there; the default until
+    2026-12-17, so the training worlds ran dense). Sparse flies the dense trajectory to 0.1 mm. implicit_damping: Euler's implicit
     drag (MuJoCo's eulerdamp, one factorisation of M + dt D and two solves per sub-step); false integrates the
     drag explicitly (mjDSBL_EULERDAMP). Accuracy of each: docs/SPEED.md, "Sub-steps against accuracy".
     unroll_substeps: the n_substeps `mjx.step` calls of a control step as straight-line code instead of a
@@ -308,7 +310,7 @@ class DynamicsConfig:
     yaw_rate_radps: float = 3.0
     gravity_mps2: float = 9.81
     randomize: bool = True
-    jacobian: str = "auto"
+    jacobian: str = "sparse"
     implicit_damping: bool = True
     unroll_substeps: bool = False
 

@@ -13,10 +13,10 @@ grad_clip: 1.0
 log_every: 5
 checkpoint_minutes: 2
 margin_range: [0.1, 0.3]
-# speed (docs/SPEED.md, "The physics layout and the loop, timed"; the same arithmetic up to float rounding):
+# speed (docs/SPEED.md, "The physics layout and the loop, timed"; the same arithmetic up to float rounding;
+# dyn.jacobian: sparse, the third option, is the default):
 remat: policy
 dyn:
-  jacobian: sparse
   unroll_substeps: true
 scene:
   layout: train
