@@ -26,18 +26,18 @@ def main(argv=None) -> int:
     p.add_argument("--agents", type=int, default=512)
     p.add_argument("--steps", type=int, default=20)
     p.add_argument("--worlds", type=int, default=0, help="vmap over this many worlds and time the gradient too")
-    p.add_argument("--jacobian", choices=JACOBIANS, default="auto", help="DynamicsConfig.jacobian")
+    p.add_argument("--jacobian", choices=JACOBIANS, default=None, help="DynamicsConfig.jacobian (default: its default)")
     a = p.parse_args(argv)
     n = a.agents
     start = np.random.default_rng(0).random((n, 3)) * 50
-    dyn = DynamicsConfig(jacobian=a.jacobian)
+    dyn = DynamicsConfig() if a.jacobian is None else DynamicsConfig(jacobian=a.jacobian)
     w = build_world(start, start[::-1], dyn=dyn)
     mx = mjx.put_model(w.model)
     d = dynamics.init_data(mx, w.info, dyn)
     drag = jnp.full((n,), 0.4)
     step = lambda d, acc: dynamics.control_step(mx, d, w.info, dyn, acc, acc * 0, acc * 0, drag)
     acc = jnp.zeros((n, 3))
-    label = f"N={n} jacobian={a.jacobian}"
+    label = f"N={n} jacobian={dyn.jacobian}"
     if a.worlds:
         label += f" worlds={a.worlds}"
         d = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (a.worlds, *x.shape)), d)
