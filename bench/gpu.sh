@@ -201,15 +201,15 @@ task_kernel() {
 # iteration: where a paper-size training iteration (B = 1024, T = 165, four 64 x 64 cameras, kernel) spends its time,
 # and what cuts it. VARIANTS: space-separated names, each one bench_train.py run of T_VAR seconds (default 80):
 #   base (the config as it is), policy (remat: policy), unroll (dyn.unroll_substeps), cmdbuf (XLA command buffers
-#   for loops: CUDA graphs), cbunroll (cmdbuf with XLA unrolling the loops inside the graphs), sparse (MJX's sparse
-#   mass matrix: dyn.jacobian=sparse), explicit (explicit drag: dyn.implicit_damping=false) and '+'-joined
+#   for loops: CUDA graphs), cbunroll (cmdbuf with XLA unrolling the loops inside the graphs), dense (MJX's dense
+#   mass matrix, dyn.jacobian=dense: the default before 2026-12-17; sparse is the default now), explicit (explicit drag: dyn.implicit_damping=false) and '+'-joined
 #   combinations (policy+unroll+cmdbuf). B, H: batch and horizon (default 1024, 165). PROFILE=1 (default) first traces
 #   one base iteration with XLA's optimized-HLO dump and attributes every kernel to its named scope
 #   (bench/profile_scopes.py); the dump itself stays on the machine. BIG="512 4096" then times the control steps of
 #   one circle-swap world of that many drones (bench_step.py --layout big, T_BIG seconds each).
 # STITCH=1 (default) first times the policy input both ways (bench_stitch.py, T_STITCH s, default 60).
 # CONFIG: the training config every run starts from (default panodp, the paper's; panodp_5k adds the speed options
-# dyn.jacobian=sparse, dyn.unroll_substeps=true and remat=policy, so its `base` is the fastest variant so far).
+# dyn.unroll_substeps=true and remat=policy to the default sparse layout, so its `base` is the fastest so far).
 CMDBUF="--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL"
 CBUNROLL="$CMDBUF --xla_gpu_command_buffer_unroll_loops=true"
 task_iteration() {
@@ -228,7 +228,7 @@ task_iteration() {
     args=""; flags="$XLA_FLAGS"
     case "+$v+" in *+policy+*) args="$args --set remat=policy" ;; esac
     case "+$v+" in *+unroll+*) args="$args --set dyn.unroll_substeps=true" ;; esac
-    case "+$v+" in *+sparse+*) args="$args --set dyn.jacobian=sparse" ;; esac
+    case "+$v+" in *+dense+*) args="$args --set dyn.jacobian=dense" ;; esac
     case "+$v+" in *+explicit+*) args="$args --set dyn.implicit_damping=false" ;; esac
     case "+$v+" in *+cmdbuf+*) flags="$flags $CMDBUF" ;; *+cbunroll+*) flags="$flags $CBUNROLL" ;; esac
     XLA_FLAGS="$flags" q ${T_VAR:-80} python3 bench/bench_train.py --config ${CONFIG:-panodp} --batch ${B:-1024} \
