@@ -103,12 +103,17 @@ def speed(a) -> dict:
     for k in a.k:
         s = SensorConfig(width=a.res, height=a.res, max_candidates=k, backend="jax")
         outs[f"jax K={k}"] = run(f"jax K={k}", lambda mx, d, o, R, s=s: raycast.sense_depth(geoms, mx, d, o, R, s))
-    for tile in _tiles(a.tiles):
-        for w in a.warps:
-            name = f"kernel tile={tile[0]}x{tile[1]} warps={w}"
-            outs[name] = run(name, lambda mx, d, o, R, tile=tile, w=w: depth_kernel.sense_depth(
-                geoms, mx, d, o, R, sensor, tile=tile, num_warps=w))
+    for lay in a.layouts:
+        for tile in _tiles(a.tiles):
+            for w in a.warps:
+                name = f"kernel {lay} tile={tile[0]}x{tile[1]} warps={w}"
+                outs[name] = run(name, lambda mx, d, o, R, tile=tile, w=w, g=lay == "gathered":
+                                 depth_kernel.sense_depth(geoms, mx, d, o, R, sensor, tile=tile, num_warps=w,
+                                                          gathered=g))
     ref_name = f"jax K={max(a.k)}"
+    kernels = [n for n in outs if n.startswith("kernel")]
+    for name in kernels[1:]:
+        print(f"  {name} vs {kernels[0]}: max |diff| {np.abs(outs[name] - outs[kernels[0]]).max():.2e} m", flush=True)
     for name, o in outs.items():
         if name.startswith("kernel"):
             diff = np.abs(o - outs[ref_name])
@@ -131,16 +136,15 @@ def big(a) -> dict:
     print(f"big: most geoms within d_max of one drone, per type: {most} (kernel_candidates "
           f"{sensor.kernel_candidates}: exact if none is larger)", flush=True)
     rows = []
-    for tile in _tiles(a.tiles):
-        for w in a.warps:
-            f = jax.jit(lambda mx, d, o, R, tile=tile, w=w: depth_kernel.sense_depth(
-                geoms, mx, d, o, R, sensor, tile=tile, num_warps=w))
-            t = timed(f, mx, d, origin, R_wb, repeats=a.repeats)
-            rows.append(dict(tile=tile, warps=w, ms=1e3 * t.median_s, rays_per_s=rays / t.median_s,
-                             compile_s=t.compile_s))
-            print(f"big N={a.drones}, {a.obstacles} spheres, kernel tile={tile[0]}x{tile[1]} w={w}: "
-                  f"{1e3 * t.median_s:.1f} ms per sensing call, {rays / t.median_s / 1e9:.2f} G rays/s "
-                  f"(compile {t.compile_s:.1f} s)", flush=True)
+    for lay, tile, w in ((lay, tile, w) for lay in a.layouts for tile in _tiles(a.tiles) for w in a.warps):
+        f = jax.jit(lambda mx, d, o, R, tile=tile, w=w, g=lay == "gathered": depth_kernel.sense_depth(
+            geoms, mx, d, o, R, sensor, tile=tile, num_warps=w, gathered=g))
+        t = timed(f, mx, d, origin, R_wb, repeats=a.repeats)
+        rows.append(dict(layout=lay, tile=tile, warps=w, ms=1e3 * t.median_s, rays_per_s=rays / t.median_s,
+                         compile_s=t.compile_s))
+        print(f"big N={a.drones}, {a.obstacles} spheres, kernel {lay} tile={tile[0]}x{tile[1]} w={w}: "
+              f"{1e3 * t.median_s:.1f} ms per sensing call, {rays / t.median_s / 1e9:.2f} G rays/s "
+              f"(compile {t.compile_s:.1f} s)", flush=True)
     return dict(task="big", drones=a.drones, obstacles=a.obstacles, res=a.res, rows=rows, most_in_range=most,
                 kernel_candidates=sensor.kernel_candidates)
 
@@ -156,6 +160,8 @@ def main(argv=None) -> int:
     p.add_argument("--k", type=lambda s: [int(v) for v in s.split(",")], default=[16, 64])
     p.add_argument("--tiles", default="16x16,8x16,8x8,16x32")
     p.add_argument("--warps", type=lambda s: [int(v) for v in s.split(",")], default=[1, 2, 4])
+    p.add_argument("--layouts", type=lambda s: s.split(","), default=["indexed", "gathered"],
+                   help="candidate layouts of the kernel: indexed (indices into the type tables), gathered (rows)")
     p.add_argument("--repeats", type=int, default=10)
     p.add_argument("--json", default=None)
     a = p.parse_args(argv)

@@ -25,14 +25,16 @@ def reference(world, data, origin, R_wb, sensor, bodies=None):
     return mj_ray_depth(world.model, data, origin, dirs_w, bodies, sensor.geomgroup, sensor.d_max_m)
 
 
-def test_kernel_matches_mj_ray_every_type_interpret():
-    """All geom types, floor, peers, a moved mocap body; image sides not multiples of the tile (padding cropped)."""
+@pytest.mark.parametrize("gathered", [False, True])
+def test_kernel_matches_mj_ray_every_type_interpret(gathered):
+    """All geom types, floor, peers, a moved mocap body; image sides not multiples of the tile (padding cropped);
+    both candidate layouts (indices into the type tables, contiguous per-drone rows)."""
     sensor = SMALL_SENSOR  # 16 x 12 per camera: tiles of 16 x 16 pad the rows
     world, data, mx, d = make_scene(3)
     geoms = raycast.SensedGeoms.from_model(world.model, world.info, sensor)
     origin = drone_origins(world, data)
     R_wb = random_rotation(np.random.default_rng(5), origin.shape[0]).astype(np.float32)
-    got = kernel_depth(geoms, sensor, mx, d, origin, R_wb, tile=(8, 8))
+    got = kernel_depth(geoms, sensor, mx, d, origin, R_wb, tile=(8, 8), gathered=gathered)
     ref = reference(world, data, origin, R_wb, sensor)
     assert got.shape == (origin.shape[0], sensor.n_cams, sensor.height, sensor.width)
     np.testing.assert_allclose(got, ref, atol=TOL_M, rtol=0)
@@ -101,15 +103,17 @@ def test_backend_is_validated_and_resolved():
 
 
 @pytest.mark.gpu
+@pytest.mark.parametrize("gathered", [False, True])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_kernel_matches_mj_ray_on_gpu(seed):
-    """The Triton kernel on the GPU, full-size cameras, every geom type: within TOL_M on >= 99.99 % of pixels."""
+def test_kernel_matches_mj_ray_on_gpu(seed, gathered):
+    """The Triton kernel on the GPU, full-size cameras, every geom type, both candidate layouts: within TOL_M on
+    >= 99.99 % of pixels."""
     sensor = SensorConfig()
     world, data, mx, d = make_scene(50 + seed, n_drones=6, n_obs=40)
     geoms = raycast.SensedGeoms.from_model(world.model, world.info, sensor)
     origin = drone_origins(world, data)
     R_wb = random_rotation(np.random.default_rng(60 + seed), origin.shape[0]).astype(np.float32)
-    got = kernel_depth(geoms, sensor, mx, d, origin, R_wb)
+    got = kernel_depth(geoms, sensor, mx, d, origin, R_wb, gathered=gathered)
     ref = reference(world, data, origin, R_wb, sensor)
     assert (np.abs(got - ref) <= TOL_M).mean() >= 0.9999
 

@@ -15,7 +15,9 @@ Design:
   its own and whose bounding sphere comes within ``d_max``, nearest surface first, at most
   ``SensorConfig.kernel_candidates`` (`jax.lax.top_k`). *Approximation*: a drone with more qualifying geoms of a
   type than that drops the farthest; with at most that many (every training world; a bench reports the count in
-  big scenes) the result is exact.
+  big scenes) the result is exact. Two layouts of the same lists, the same result: indices into the type's table
+  (default), or ``gathered``: each drone's candidates as contiguous rows with their geometry relative to the drone
+  precomputed (`candidate_rows`), so a loop step makes no dependent index load.
 * **Geoms as scalars**: each type group is a small (G, 16) table (centre, rotation, size, bounding radius) read
   one row at a time with scalar loads (cached, uniform over the program). A program walks its drone's list while
   the next geom's surface distance is within the farthest depth its tile still reads (the list is sorted, so the
@@ -45,6 +47,7 @@ ROW = 16  # floats per geom / drone table row (a power of two)
 C_MAT, C_SIZE, C_RB = 3, 12, 15  # geom table columns: centre 0:3, rotation (row-major) 3:12, size 12:15, rbound 15
 DEFAULT_TILE = (8, 16)
 DEFAULT_WARPS = 1
+DEFAULT_GATHERED = False
 
 
 def _next_pow2(n: int) -> int:
@@ -102,6 +105,34 @@ def candidate_lists(group: raycast.TypeGroup, arrays, origin_w, self_index, d_ma
     return jnp.pad(idx, ((0, 0), (0, _next_pow2(kk) - kk)), constant_values=-1)
 
 
+G_P, G_MAT, G_SIZE, G_RB, G_DIST, G_SURF, G_SIN, G_COS, G_IN = 0, 3, 12, 15, 16, 17, 18, 19, 20
+GROW = 32  # floats per gathered candidate row (a power of two)
+
+
+def candidate_rows(group: raycast.TypeGroup, arrays, origin_w, self_index, d_max: float, k: int) -> jax.Array:
+    """(N, Kp, 32) float32: per drone, its `candidate_lists` geoms as rows, nearest first: the origin relative to
+    the geom centre (origin - centre), rotation (row-major), size, bounding radius, centre distance, surface
+    distance (inf past the list's end), sine and cosine of the bounding sphere's half angle, inside flag (1: the
+    origin is inside the bounding sphere). One contiguous row per loop step: the kernel makes no index load."""
+    center, xmat, size, rbound = arrays
+    idx = candidate_lists(group, arrays, origin_w, self_index, d_max, k)  # (N, Kp)
+    live = idx >= 0
+    g = jnp.maximum(idx, 0)
+    p = origin_w[:, None, :] - center[g]  # (N, Kp, 3)
+    rb = rbound[g]
+    dist = jnp.sqrt(raycast._dot(p, p))
+    inside = dist <= rb
+    dist_safe = jnp.where(inside, 1.0, dist)
+    sin_r = jnp.where(inside, 1.0, rb / dist_safe)
+    cos_r = jnp.sqrt(jnp.maximum(1.0 - sin_r * sin_r, 0.0))
+    surf = jnp.where(live, dist - rb, jnp.inf)
+    n, kp = idx.shape
+    rows = jnp.concatenate([p, xmat[g].reshape(n, kp, 9), size[g], rb[..., None], dist_safe[..., None],
+                            surf[..., None], sin_r[..., None], cos_r[..., None],
+                            inside.astype(jnp.float32)[..., None]], axis=-1).astype(jnp.float32)
+    return jnp.pad(rows, ((0, 0), (0, 0), (0, GROW - rows.shape[-1])))
+
+
 def _plane_owner(group: raycast.TypeGroup) -> jax.Array:
     owner = np.full((_next_pow2(group.size),), raycast.NO_OWNER, np.int32)
     owner[:group.size] = group.owner
@@ -117,7 +148,98 @@ def _to_local(m, x, y, z):
     return (x * m[0] + y * m[3] + z * m[6], x * m[1] + y * m[4] + z * m[7], x * m[2] + y * m[5] + z * m[8])
 
 
-def _make_kernel(geoms: raycast.SensedGeoms, sensor: SensorConfig, tile: tuple[int, int]):
+def _in_cone(px, py, pz, dist_safe, sin_r, cos_r, inside, ax, ay, az, cos_h, sin_h):
+    """Whether a bounding sphere (seen at half angle asin(sin_r) from the origin) meets the tile's cone."""
+    cos_sum = cos_h * cos_r - sin_h * sin_r
+    sin_sum = sin_h * cos_r + cos_h * sin_r
+    everywhere = (sin_sum <= 0.0) & (cos_sum < 0.0)
+    cos_c = -(px * ax + py * ay + pz * az) / dist_safe
+    return inside | everywhere | (cos_c >= cos_sum)
+
+
+def _hit_xyz(gtype, px, py, pz, vx, vy, vz, m, s0, s1, s2):
+    """Ray parameter of the first hit (inf: none); p is origin - centre in the world frame, m the rotation."""
+    if gtype == raycast.SPHERE:
+        return raycast.sphere_xyz(px, py, pz, vx, vy, vz, s0)
+    m = m()
+    lpx, lpy, lpz = _to_local(m, px, py, pz)
+    lvx, lvy, lvz = _to_local(m, vx, vy, vz)
+    return raycast.HIT_XYZ[gtype](lpx, lpy, lpz, lvx, lvy, lvz, s0, s1, s2)
+
+
+def _gathered_loop(rows, gtype, vx, vy, vz, ax, ay, az, cos_h, sin_h):
+    """(cond, body) of the while loop over one drone's candidate rows (`candidate_rows`), nearest first."""
+    n_cand = rows.shape[0]
+
+    def surface(j):
+        return jnp.where(j < n_cand, rows[jnp.minimum(j, n_cand - 1), G_SURF], jnp.inf)
+
+    def more(carry):
+        j, run, far = carry
+        return surface(j) <= far
+
+    def step(carry):
+        j, run, far = carry
+        px, py, pz = rows[j, G_P], rows[j, G_P + 1], rows[j, G_P + 2]
+        in_cone = _in_cone(px, py, pz, rows[j, G_DIST], rows[j, G_SIN], rows[j, G_COS], rows[j, G_IN] > 0.5,
+                           ax, ay, az, cos_h, sin_h)
+
+        def hit(state):
+            run, far = state
+            xh = _hit_xyz(gtype, px, py, pz, vx, vy, vz, lambda: [rows[j, G_MAT + k] for k in range(9)],
+                          rows[j, G_SIZE], rows[j, G_SIZE + 1], rows[j, G_SIZE + 2])
+            run = jnp.minimum(run, xh)
+            return run, jnp.max(run)
+
+        run, far = jax.lax.cond(in_cone, hit, lambda state: state, (run, far))
+        return j + 1, run, far
+
+    return more, step
+
+
+def _indexed_loop(cand, table, gtype, ox, oy, oz, vx, vy, vz, ax, ay, az, cos_h, sin_h):
+    """(cond, body) of the while loop over one drone's candidate indices (`candidate_lists`) into the group table."""
+    n_cand = cand.shape[0]
+
+    def surface(j):
+        """(geom row, surface distance from the origin; inf past the list's end)."""
+        g = cand[jnp.minimum(j, n_cand - 1)]
+        gs = jnp.maximum(g, 0)
+        px, py, pz = ox - table[gs, 0], oy - table[gs, 1], oz - table[gs, 2]
+        dist = jnp.sqrt(px * px + py * py + pz * pz)
+        live = (j < n_cand) & (g >= 0)
+        return gs, jnp.where(live, dist - table[gs, C_RB], jnp.inf)
+
+    def more(carry):
+        j, run, far = carry
+        return surface(j)[1] <= far
+
+    def step(carry):
+        j, run, far = carry
+        g, _ = surface(j)
+        px, py, pz = ox - table[g, 0], oy - table[g, 1], oz - table[g, 2]
+        rb = table[g, C_RB]
+        dist = jnp.sqrt(px * px + py * py + pz * pz)
+        inside = dist <= rb
+        dist_safe = jnp.where(inside, 1.0, dist)
+        sin_r = jnp.where(inside, 1.0, rb / dist_safe)
+        cos_r = jnp.sqrt(jnp.maximum(1.0 - sin_r * sin_r, 0.0))
+        in_cone = _in_cone(px, py, pz, dist_safe, sin_r, cos_r, inside, ax, ay, az, cos_h, sin_h)
+
+        def hit(state):
+            run, far = state
+            xh = _hit_xyz(gtype, px, py, pz, vx, vy, vz, lambda: [table[g, C_MAT + k] for k in range(9)],
+                          table[g, C_SIZE], table[g, C_SIZE + 1], table[g, C_SIZE + 2])
+            run = jnp.minimum(run, xh)
+            return run, jnp.max(run)
+
+        run, far = jax.lax.cond(in_cone, hit, lambda state: state, (run, far))
+        return j + 1, run, far
+
+    return more, step
+
+
+def _make_kernel(geoms: raycast.SensedGeoms, sensor: SensorConfig, tile: tuple[int, int], gathered: bool):
     th, tw = tile
     f = sensor.focal_px
     half_w, half_h = sensor.width / 2.0, sensor.height / 2.0
@@ -152,9 +274,8 @@ def _make_kernel(geoms: raycast.SensedGeoms, sensor: SensorConfig, tile: tuple[i
         running = jnp.full((th, tw), d_max, jnp.float32)
         it = iter(group_refs)
         for gtype, count in types:
-            table = next(it)
             if gtype == raycast.PLANE:
-                owner = next(it)
+                table, owner = next(it), next(it)
 
                 def plane(i, run, table=table, owner=owner):
                     def hit(run):
@@ -168,54 +289,11 @@ def _make_kernel(geoms: raycast.SensedGeoms, sensor: SensorConfig, tile: tuple[i
 
                 running = jax.lax.fori_loop(0, count, plane, running)
                 continue
-            cand = next(it)
-            n_cand = cand.shape[0]
-
-            def surface(j, table=table, cand=cand):
-                """(geom row, surface distance from the origin; inf past the list's end)."""
-                g = cand[jnp.minimum(j, n_cand - 1)]
-                gs = jnp.maximum(g, 0)
-                px, py, pz = ox - table[gs, 0], oy - table[gs, 1], oz - table[gs, 2]
-                dist = jnp.sqrt(px * px + py * py + pz * pz)
-                live = (j < n_cand) & (g >= 0)
-                return gs, jnp.where(live, dist - table[gs, C_RB], jnp.inf)
-
-            def more(carry):
-                j, run, far = carry
-                return surface(j)[1] <= far
-
-            def step(carry, gtype=gtype, table=table):
-                j, run, far = carry
-                g, _ = surface(j)
-                px, py, pz = ox - table[g, 0], oy - table[g, 1], oz - table[g, 2]
-                rb = table[g, C_RB]
-                dist = jnp.sqrt(px * px + py * py + pz * pz)
-                inside = dist <= rb
-                dist_safe = jnp.where(inside, 1.0, dist)
-                sin_r = jnp.where(inside, 1.0, rb / dist_safe)
-                cos_r = jnp.sqrt(jnp.maximum(1.0 - sin_r * sin_r, 0.0))
-                cos_sum = cos_h * cos_r - sin_h * sin_r
-                sin_sum = sin_h * cos_r + cos_h * sin_r
-                everywhere = (sin_sum <= 0.0) & (cos_sum < 0.0)
-                cos_c = -(px * ax + py * ay + pz * az) / dist_safe
-                in_cone = inside | everywhere | (cos_c >= cos_sum)
-
-                def hit(state):
-                    run, far = state
-                    s0, s1, s2 = table[g, C_SIZE], table[g, C_SIZE + 1], table[g, C_SIZE + 2]
-                    if gtype == raycast.SPHERE:
-                        xh = raycast.sphere_xyz(px, py, pz, vx, vy, vz, s0)
-                    else:
-                        m = [table[g, C_MAT + k] for k in range(9)]
-                        lpx, lpy, lpz = _to_local(m, px, py, pz)
-                        lvx, lvy, lvz = _to_local(m, vx, vy, vz)
-                        xh = raycast.HIT_XYZ[gtype](lpx, lpy, lpz, lvx, lvy, lvz, s0, s1, s2)
-                    run = jnp.minimum(run, xh)
-                    return run, jnp.max(run)
-
-                run, far = jax.lax.cond(in_cone, hit, lambda state: state, (run, far))
-                return j + 1, run, far
-
+            if gathered:
+                more, step = _gathered_loop(next(it), gtype, vx, vy, vz, ax, ay, az, cos_h, sin_h)
+            else:
+                table = next(it)
+                more, step = _indexed_loop(next(it), table, gtype, ox, oy, oz, vx, vy, vz, ax, ay, az, cos_h, sin_h)
             _, running, _ = jax.lax.while_loop(more, step, (jnp.int32(0), running, jnp.max(running)))
         out_ref[...] = running
 
@@ -226,7 +304,7 @@ def _on_cpu() -> bool:
     return jax.default_backend() == "cpu"
 
 
-def _sense(geoms, arrays, origin_w, R_wb, self_index, sensor, tile, num_warps, interpret):
+def _sense(geoms, arrays, origin_w, R_wb, self_index, sensor, tile, num_warps, interpret, gathered):
     n = origin_w.shape[0]
     th, tw = tile
     c, h, w = sensor.n_cams, sensor.height, sensor.width
@@ -242,6 +320,11 @@ def _sense(geoms, arrays, origin_w, R_wb, self_index, sensor, tile, num_warps, i
         pl.BlockSpec((None, ROW), lambda i, j, a, b: (i, 0)),
     ]
     for group, arr in zip(geoms.groups, arrays):
+        if gathered and group.geom_type != raycast.PLANE:
+            rows = candidate_rows(group, arr, origin_w, self_index, sensor.d_max_m, sensor.kernel_candidates)
+            operands.append(rows)
+            specs.append(pl.BlockSpec((None,) + rows.shape[1:], lambda i, j, a, b: (i, 0, 0)))
+            continue
         table = _pack_group(group, arr)
         operands.append(table)
         specs.append(pl.BlockSpec(table.shape, lambda i, j, a, b: (0, 0)))
@@ -258,7 +341,7 @@ def _sense(geoms, arrays, origin_w, R_wb, self_index, sensor, tile, num_warps, i
         from jax.experimental.pallas import triton as pltriton
         params = pltriton.CompilerParams(num_warps=num_warps, num_stages=1)
     out = pl.pallas_call(
-        _make_kernel(geoms, sensor, tile),
+        _make_kernel(geoms, sensor, tile, gathered),
         out_shape=jax.ShapeDtypeStruct((n, c, tr * th, tc * tw), jnp.float32),
         grid=(n, c, tr, tc),
         in_specs=specs,
@@ -272,7 +355,8 @@ def _sense(geoms, arrays, origin_w, R_wb, self_index, sensor, tile, num_warps, i
 
 def sense_depth(geoms: raycast.SensedGeoms, mx, d, origin_w: jax.Array, R_wb: jax.Array, sensor: SensorConfig,
                 *, self_index: jax.Array | None = None, tile: tuple[int, int] | None = None,
-                num_warps: int = DEFAULT_WARPS, interpret: bool | None = None) -> jax.Array:
+                num_warps: int = DEFAULT_WARPS, interpret: bool | None = None,
+                gathered: bool = DEFAULT_GATHERED) -> jax.Array:
     """Depth images (N, C, H0, W0) in m, as `raycast.sense_depth` but exact (no candidate limit) and fused.
 
     Args:
@@ -283,6 +367,8 @@ def sense_depth(geoms: raycast.SensedGeoms, mx, d, origin_w: jax.Array, R_wb: ja
       tile: (rows, cols) pixels per program, powers of two (default `DEFAULT_TILE`).
       num_warps: Triton warps per program (GPU only).
       interpret: run in Pallas interpret mode; default: on the CPU only.
+      gathered: candidates as contiguous per-drone rows (`candidate_rows`) instead of indices into the type's
+        table (`candidate_lists`); same result.
     """
     if interpret is None:
         interpret = _on_cpu()
@@ -292,7 +378,8 @@ def sense_depth(geoms: raycast.SensedGeoms, mx, d, origin_w: jax.Array, R_wb: ja
     self_index = jnp.arange(n, dtype=jnp.int32) if self_index is None else jnp.asarray(self_index, jnp.int32)
     arrays = raycast._world_arrays(geoms, mx, d)
     return _sense(geoms, arrays, origin_w, R_wb, self_index, sensor, kernel_tile(sensor, tile), int(num_warps),
-                  bool(interpret))
+                  bool(interpret), bool(gathered))
 
 
-__all__ = ["sense_depth", "tile_cones", "kernel_tile", "DEFAULT_TILE", "DEFAULT_WARPS"]
+__all__ = ["sense_depth", "tile_cones", "kernel_tile", "candidate_lists", "candidate_rows", "DEFAULT_TILE",
+           "DEFAULT_WARPS", "DEFAULT_GATHERED"]
