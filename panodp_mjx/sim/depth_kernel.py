@@ -167,6 +167,17 @@ def _hit_xyz(gtype, px, py, pz, vx, vy, vz, m, s0, s1, s2):
     return raycast.HIT_XYZ[gtype](lpx, lpy, lpz, lvx, lvy, lvz, s0, s1, s2)
 
 
+def _lower_if(in_cone, gtype, px, py, pz, vx, vy, vz, m, size, run, far):
+    """(running depth, its tile maximum) lowered by one geom's hits when its bounding sphere meets the tile's cone
+    (a scalar ``lax.cond``: the rotation ``m()`` and ``size()`` are loaded only then)."""
+    def hit(state):
+        run, _ = state
+        run = jnp.minimum(run, _hit_xyz(gtype, px, py, pz, vx, vy, vz, m, *size()))
+        return run, jnp.max(run)
+
+    return jax.lax.cond(in_cone, hit, lambda state: state, (run, far))
+
+
 def _gathered_loop(rows, gtype, vx, vy, vz, ax, ay, az, cos_h, sin_h):
     """(cond, body) of the while loop over one drone's candidate rows (`candidate_rows`), nearest first."""
     n_cand = rows.shape[0]
@@ -184,14 +195,9 @@ def _gathered_loop(rows, gtype, vx, vy, vz, ax, ay, az, cos_h, sin_h):
         in_cone = _in_cone(px, py, pz, rows[j, G_DIST], rows[j, G_SIN], rows[j, G_COS], rows[j, G_IN] > 0.5,
                            ax, ay, az, cos_h, sin_h)
 
-        def hit(state):
-            run, far = state
-            xh = _hit_xyz(gtype, px, py, pz, vx, vy, vz, lambda: [rows[j, G_MAT + k] for k in range(9)],
-                          rows[j, G_SIZE], rows[j, G_SIZE + 1], rows[j, G_SIZE + 2])
-            run = jnp.minimum(run, xh)
-            return run, jnp.max(run)
-
-        run, far = jax.lax.cond(in_cone, hit, lambda state: state, (run, far))
+        run, far = _lower_if(in_cone, gtype, px, py, pz, vx, vy, vz,
+                             lambda: [rows[j, G_MAT + k] for k in range(9)],
+                             lambda: [rows[j, G_SIZE + k] for k in range(3)], run, far)
         return j + 1, run, far
 
     return more, step
@@ -226,14 +232,9 @@ def _indexed_loop(cand, table, gtype, ox, oy, oz, vx, vy, vz, ax, ay, az, cos_h,
         cos_r = jnp.sqrt(jnp.maximum(1.0 - sin_r * sin_r, 0.0))
         in_cone = _in_cone(px, py, pz, dist_safe, sin_r, cos_r, inside, ax, ay, az, cos_h, sin_h)
 
-        def hit(state):
-            run, far = state
-            xh = _hit_xyz(gtype, px, py, pz, vx, vy, vz, lambda: [table[g, C_MAT + k] for k in range(9)],
-                          table[g, C_SIZE], table[g, C_SIZE + 1], table[g, C_SIZE + 2])
-            run = jnp.minimum(run, xh)
-            return run, jnp.max(run)
-
-        run, far = jax.lax.cond(in_cone, hit, lambda state: state, (run, far))
+        run, far = _lower_if(in_cone, gtype, px, py, pz, vx, vy, vz,
+                             lambda: [table[g, C_MAT + k] for k in range(9)],
+                             lambda: [table[g, C_SIZE + k] for k in range(3)], run, far)
         return j + 1, run, far
 
     return more, step
