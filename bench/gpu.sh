@@ -202,7 +202,8 @@ task_kernel() {
 # and what cuts it. VARIANTS: space-separated names, each one bench_train.py run of T_VAR seconds (default 80):
 #   base (the config as it is), policy (remat: policy), unroll (dyn.unroll_substeps), cmdbuf (XLA command buffers
 #   for loops: CUDA graphs), cbunroll (cmdbuf with XLA unrolling the loops inside the graphs), dense (MJX's dense
-#   mass matrix, dyn.jacobian=dense: the default before 2026-12-17; sparse is the default now), explicit (explicit drag: dyn.implicit_damping=false) and '+'-joined
+#   mass matrix, dyn.jacobian=dense: the default before 2026-12-17; sparse is the default now), explicit (explicit drag: dyn.implicit_damping=false),
+#   bf16 (bfloat16 convolutions with float32 accumulation: conv_dtype=bfloat16) and '+'-joined
 #   combinations (policy+unroll+cmdbuf). B, H: batch and horizon (default 1024, 165). PROFILE=1 (default) first traces
 #   one base iteration with XLA's optimized-HLO dump and attributes every kernel to its named scope
 #   (bench/profile_scopes.py); the dump itself stays on the machine. BIG="512 4096" then times the control steps of
@@ -230,6 +231,7 @@ task_iteration() {
     case "+$v+" in *+unroll+*) args="$args --set dyn.unroll_substeps=true" ;; esac
     case "+$v+" in *+dense+*) args="$args --set dyn.jacobian=dense" ;; esac
     case "+$v+" in *+explicit+*) args="$args --set dyn.implicit_damping=false" ;; esac
+    case "+$v+" in *+bf16+*) args="$args --set conv_dtype=bfloat16" ;; esac
     case "+$v+" in *+cmdbuf+*) flags="$flags $CMDBUF" ;; *+cbunroll+*) flags="$flags $CBUNROLL" ;; esac
     XLA_FLAGS="$flags" q ${T_VAR:-80} python3 bench/bench_train.py --config ${CONFIG:-panodp} --batch ${B:-1024} \
       --horizon ${H:-165} --iters 2 --backend kernel $args --json $O/iter_$v.json

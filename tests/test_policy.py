@@ -60,6 +60,7 @@ def test_config_round_trip_hashable():
     (dict(conv_channels=(32, 64)), "conv_kernels"),
     (dict(input_hw=(12, 60)), "conv_pad_w"),  # 60 columns are not divisible by the azimuth strides
     (dict(input_hw=(2, 64)), "conv_kernels"),
+    (dict(conv_dtype="float16"), "conv_dtype"),
 ])
 def test_config_errors_name_field(kwargs, field):
     with pytest.raises(ConfigError, match=f"PolicyConfig.{field}"):
@@ -154,6 +155,28 @@ def test_jit_grad_through_steps(nets):
     assert np.isfinite(float(val)) and all(bool(jnp.all(jnp.isfinite(x))) for x in leaves)
     assert float(jnp.abs(g["encoder"]["conv0"]["kernel"]).sum()) > 0
     assert float(jnp.abs(g["gru"]["hr"]["kernel"]).sum()) > 0  # carry path reached
+
+
+@pytest.mark.parametrize("variant", ["panodp", "dpd"])
+def test_bfloat16_convolutions(nets, variant):
+    """conv_dtype="bfloat16": same weights (float32), float32 outputs, close to float32 convolutions but not equal
+    (the operands really are rounded), gradients reach the kernels in float32."""
+    cfg, params = nets[variant]
+    low = P.PolicyConfig(**{**to_dict(cfg), "conv_dtype": "bfloat16"})
+    assert low.network_fields() == cfg.network_fields()
+    img, state = _inputs(cfg, seed=3)
+    f32 = P.features(params, cfg, img)
+    f16 = P.features(params, low, img)
+    assert f16.dtype == jnp.float32 and f16.shape == f32.shape
+    err = float(jnp.max(jnp.abs(f16 - f32)) / jnp.max(jnp.abs(f32)))
+    assert 1e-5 < err < 2e-2, err
+    c0 = P.initial_carry(cfg, B)
+    _, a32, _ = P.apply(params, cfg, c0, img, state)
+    _, a16, _ = P.apply(params, low, c0, img, state)
+    np.testing.assert_allclose(a16, a32, rtol=0.05, atol=0.05 * float(jnp.max(jnp.abs(a32))))
+    g = jax.grad(lambda p: jnp.sum(P.apply(p, low, c0, img, state)[1] ** 2))(params)
+    k = g["encoder"]["conv0"]["kernel"]
+    assert k.dtype == jnp.float32 and bool(jnp.all(jnp.isfinite(k))) and float(jnp.abs(k).sum()) > 0
 
 
 def test_reset_carry():

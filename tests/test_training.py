@@ -431,6 +431,14 @@ def test_remat_modes_give_the_same_loss_and_gradient(tiny_run):
         trainer.load_config("tiny", {"remat": "everything"})
 
 
+def test_conv_dtype_reaches_the_policy():
+    """conv_dtype: the config's choice is the trainer's policy arithmetic; an unknown type names the field."""
+    tc = trainer.load_config("tiny", {"conv_dtype": "bfloat16"})
+    assert training.make_trainer(tc).pcfg.conv_dtype == "bfloat16"
+    with pytest.raises(ConfigError, match=r"conv_dtype.*'float16'"):
+        trainer.load_config("tiny", {"conv_dtype": "float16"})
+
+
 def test_continue_schedule_from_an_export(tiny_run, tmp_path):
     """--init POLICY --continue-schedule: iterations and learning rate go on from the policy's total; bad uses
     are refused before any work. The tiny run's export, relabelled as 28 iterations, continues to 30 on tiny_run's

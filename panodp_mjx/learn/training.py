@@ -49,6 +49,8 @@ class TrainConfig:
       max_obstacles: sphere slots per training world. seed: run seed.
       scene: training-world geometry (layout 'train'; group sizes, densities, psi_max = train_yaw_max_rad).
       dpd_layout: CNN layout of variant dpd (policy.DPD_LAYOUTS: "reference" or "pano_strides").
+      conv_dtype: operand type of the policy's convolutions (policy.CONV_DTYPES: "float32" or "bfloat16", the
+        latter accumulating in float32; PolicyConfig.conv_dtype).
       remat: what the backward pass recomputes (REMAT_MODES): "step" recomputes each control step from its
         carry (physics included; only the policy image is stored), "policy" recomputes only the policy network
         and stores the physics' intermediates (more memory, no second physics forward pass).
@@ -72,6 +74,7 @@ class TrainConfig:
     max_obstacles: int = 48
     seed: int = 0
     dpd_layout: str = "reference"
+    conv_dtype: str = "float32"
     remat: str = "step"
     checkpoint_every: int = 100
     checkpoint_minutes: float = 5.0
@@ -107,6 +110,8 @@ class TrainConfig:
         _check(0 <= lo <= hi, c, "margin_range", "need 0 <= min <= max")
         _check(self.dpd_layout in policy.DPD_LAYOUTS, c, "dpd_layout",
                f"{self.dpd_layout!r} not in {sorted(policy.DPD_LAYOUTS)}")
+        _check(self.conv_dtype in policy.CONV_DTYPES, c, "conv_dtype",
+               f"{self.conv_dtype!r} not in {policy.CONV_DTYPES}")
         _check(self.remat in REMAT_MODES, c, "remat", f"{self.remat!r} not in {REMAT_MODES}")
         _check((self.variant == "dpd") == (self.sensor.n_cams == 1), c, "sensor",
                "dpd needs one forward camera (sensor.cam_yaws_deg: [0.0]); panoramic variants need several")
@@ -261,7 +266,8 @@ def make_trainer(tc: TrainConfig, devices=None) -> Trainer:
     mesh = Mesh(np.array(devices), ("data",))
     template = train_worlds.train_template(n_drones=tc.drones_per_world, max_obstacles=tc.max_obstacles,
                                            dyn=tc.dyn, drone_radius=tc.scene.drone_radius_m)
-    pcfg = policy.policy_config(tc.variant, pano=tc.pano, sensor=tc.sensor, dpd_layout=tc.dpd_layout)
+    pcfg = policy.policy_config(tc.variant, pano=tc.pano, sensor=tc.sensor, dpd_layout=tc.dpd_layout,
+                                conv_dtype=tc.conv_dtype)
     env = env_lib.Env.create(template, dyn=tc.dyn, sensor=tc.sensor, pano=tc.pano, freeze_on_collision=False,
                              noise=True, views=pcfg.image_input == "views")
     optimizer = make_optimizer(tc)

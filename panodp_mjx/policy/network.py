@@ -23,6 +23,7 @@ Parameter counts (`param_count(init_params(policy_config(v), key))`) are in docs
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Optional, Tuple
 
 import jax
@@ -58,6 +59,7 @@ DPD_LAYOUTS = {"reference": _DPD_CNN, "pano_strides": _DPD_PANO_STRIDES_CNN}
 # 289 280 parameters, +0.13 %).
 _MLP_HIDDEN = 238
 IMAGE_INPUTS = ("panorama", "views", "forward")
+CONV_DTYPES = ("float32", "bfloat16")  # PolicyConfig.conv_dtype
 
 
 def _check(cond: bool, field: str, msg: str) -> None:
@@ -88,6 +90,9 @@ class PolicyConfig:
         module doc). concat_mlp also accepts "panorama" (exports made before the views input).
       state_init_scale: scale of the state-embedding kernel init (DPD multiplies it by 0.5).
       out_init_scale: scale of the output-layer kernel init (small: an untrained policy outputs ~0).
+      conv_dtype: operand type of the convolutions (CONV_DTYPES): "float32", or "bfloat16" (image and kernels
+        rounded to bfloat16, products accumulated and returned in float32; parameters stay float32, so weights
+        are interchangeable between the two).
     """
 
     variant: str = "panodp"
@@ -103,11 +108,13 @@ class PolicyConfig:
     image_input: Optional[str] = None
     state_init_scale: float = 0.5
     out_init_scale: float = 0.01
+    conv_dtype: str = "float32"
 
     def network_fields(self) -> dict:
         """The fields that define this variant's network (mlp_hidden only for concat_mlp): two configs with equal
         network_fields() hold interchangeable weights."""
         d = dataclasses.asdict(self)
+        d.pop("conv_dtype")  # arithmetic, not weights
         if self.uses_cnn:
             d.pop("mlp_hidden")
         return d
@@ -175,6 +182,7 @@ class PolicyConfig:
         _check(isinstance(self.mlp_hidden, int) and self.mlp_hidden >= 1, "mlp_hidden", "must be an int >= 1")
         _check(self.out_init_scale > 0, "out_init_scale", "must be > 0")
         _check(self.state_init_scale > 0, "state_init_scale", "must be > 0")
+        _check(self.conv_dtype in CONV_DTYPES, "conv_dtype", f"{self.conv_dtype!r} is not one of {CONV_DTYPES}")
         n = len(self.conv_channels)
         _check(n >= 1 and min(self.conv_channels) >= 1, "conv_channels", "needs at least one layer, channels >= 1")
         for name in ("conv_kernels", "conv_strides", "conv_pad_h", "conv_pad_w"):
@@ -292,10 +300,13 @@ class Encoder(nn.Module):
             x = x.reshape(*x.shape[:-2], -1)
             return nn.leaky_relu(nn.Dense(cfg.mlp_hidden, name="mlp_hidden")(x), cfg.leaky_slope)
         x = x[..., None]
+        low = cfg.conv_dtype == "bfloat16"  # bfloat16 operands, float32 accumulation and output
+        conv_fn = functools.partial(jax.lax.conv_general_dilated, preferred_element_type=jnp.float32) if low else None
         for i, (c, k, s, ph, pw) in enumerate(zip(cfg.conv_channels, cfg.conv_kernels, cfg.conv_strides,
                                                   cfg.conv_pad_h, cfg.conv_pad_w)):
             x = _pad(x, ph, pw, cfg.circular)
-            x = nn.Conv(c, tuple(k), strides=tuple(s), padding="VALID", use_bias=False, name=f"conv{i}")(x)
+            x = nn.Conv(c, tuple(k), strides=tuple(s), padding="VALID", use_bias=False, name=f"conv{i}",
+                        dtype=jnp.bfloat16 if low else None, conv_general_dilated=conv_fn)(x)
             x = nn.leaky_relu(x, cfg.leaky_slope)
         return x
 
@@ -395,7 +406,7 @@ def param_count(params) -> int:
 
 
 __all__ = [
-    "VARIANTS", "IMAGE_INPUTS", "DPD_LAYOUTS", "STATE_DIM", "PolicyConfig", "policy_config", "default_image_input",
+    "VARIANTS", "IMAGE_INPUTS", "DPD_LAYOUTS", "CONV_DTYPES", "STATE_DIM", "PolicyConfig", "policy_config", "default_image_input",
     "PanoPolicy", "Encoder", "GRUCell", "init_params", "initial_carry", "apply", "features", "reset_carry",
     "param_count",
 ]
