@@ -350,6 +350,14 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
                             m["train_config"]["batch_drones"], m["train_config"]["horizon"])
         assert budget(metas["panodp"]) == budget(metas["dpd"]), pair
     assert budget(metas["panodp"])[0] == 524
+    # the reduced Table I's ablation exports: each loads as its own variant, with the H100 pair's budget
+    from panodp_mjx.policy.controller import load
+    ablations = os.path.join(ASSETS, "ablations_524")
+    assert os.listdir(ablations)
+    for v in sorted(os.listdir(ablations)):
+        d = os.path.join(ablations, v)
+        assert load(d, variant=v).pcfg.variant == v
+        assert budget(json.load(open(os.path.join(d, "meta.json")))) == budget(metas["panodp"]), v
 
 
 def test_tensorboard_events_beside_the_log(tiny_run, tmp_path):
