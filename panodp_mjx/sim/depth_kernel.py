@@ -120,11 +120,7 @@ def candidate_rows(group: raycast.TypeGroup, arrays, origin_w, self_index, d_max
     g = jnp.maximum(idx, 0)
     p = origin_w[:, None, :] - center[g]  # (N, Kp, 3)
     rb = rbound[g]
-    dist = jnp.sqrt(raycast._dot(p, p))
-    inside = dist <= rb
-    dist_safe = jnp.where(inside, 1.0, dist)
-    sin_r = jnp.where(inside, 1.0, rb / dist_safe)
-    cos_r = jnp.sqrt(jnp.maximum(1.0 - sin_r * sin_r, 0.0))
+    dist, inside, dist_safe, sin_r, cos_r = _bound_angle(p[..., 0], p[..., 1], p[..., 2], rb)
     surf = jnp.where(live, dist - rb, jnp.inf)
     n, kp = idx.shape
     rows = jnp.concatenate([p, xmat[g].reshape(n, kp, 9), size[g], rb[..., None], dist_safe[..., None],
@@ -146,6 +142,16 @@ def _plane_owner(group: raycast.TypeGroup) -> jax.Array:
 def _to_local(m, x, y, z):
     """R^T (x, y, z) for a rotation given as 9 row-major scalars (elementwise: exact float32 on GPUs)."""
     return (x * m[0] + y * m[3] + z * m[6], x * m[1] + y * m[4] + z * m[7], x * m[2] + y * m[5] + z * m[8])
+
+
+def _bound_angle(px, py, pz, rb):
+    """(distance, inside, safe distance, sine, cosine of the half angle) of a bounding sphere of radius rb seen from
+    an origin at p = origin - centre (components; arrays or kernel scalars)."""
+    dist = jnp.sqrt(px * px + py * py + pz * pz)
+    inside = dist <= rb
+    dist_safe = jnp.where(inside, 1.0, dist)
+    sin_r = jnp.where(inside, 1.0, rb / dist_safe)
+    return dist, inside, dist_safe, sin_r, jnp.sqrt(jnp.maximum(1.0 - sin_r * sin_r, 0.0))
 
 
 def _in_cone(px, py, pz, dist_safe, sin_r, cos_r, inside, ax, ay, az, cos_h, sin_h):
@@ -224,12 +230,7 @@ def _indexed_loop(cand, table, gtype, ox, oy, oz, vx, vy, vz, ax, ay, az, cos_h,
         j, run, far = carry
         g, _ = surface(j)
         px, py, pz = ox - table[g, 0], oy - table[g, 1], oz - table[g, 2]
-        rb = table[g, C_RB]
-        dist = jnp.sqrt(px * px + py * py + pz * pz)
-        inside = dist <= rb
-        dist_safe = jnp.where(inside, 1.0, dist)
-        sin_r = jnp.where(inside, 1.0, rb / dist_safe)
-        cos_r = jnp.sqrt(jnp.maximum(1.0 - sin_r * sin_r, 0.0))
+        _, inside, dist_safe, sin_r, cos_r = _bound_angle(px, py, pz, table[g, C_RB])
         in_cone = _in_cone(px, py, pz, dist_safe, sin_r, cos_r, inside, ax, ay, az, cos_h, sin_h)
 
         run, far = _lower_if(in_cone, gtype, px, py, pz, vx, vy, vz,
