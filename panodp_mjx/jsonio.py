@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from panodp_mjx.errors import FileFormatError
-from panodp_mjx.resources import LEARNED_CONTROLLERS
+from panodp_mjx.resources import LEARNED_CONTROLLERS, POLICY_CONTROLLERS
 
 
 def strict(obj: Any) -> Any:
@@ -80,9 +80,9 @@ def read_json_or_none(path: str | os.PathLike) -> Any:
 
 
 def policy_digest(method: str, controller_kwargs: dict | None = None) -> str | None:
-    """sha1 (12 hex) of the weights a learned method runs (its --checkpoint, else the shipped policy); None for
-    the other methods. Part of the run signature, so a new policy never reuses an old policy's run files."""
-    if method not in LEARNED_METHODS:
+    """sha1 (12 hex) of the weights a policy controller (resources.POLICY_CONTROLLERS) runs (its --checkpoint, else
+    the shipped policy); None for the other methods. Part of the run signature, so a new policy never reuses an old policy's run files."""
+    if method not in POLICY_CONTROLLERS:
         return None
     import hashlib
     from panodp_mjx.resources import policy_dir

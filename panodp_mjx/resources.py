@@ -13,8 +13,16 @@ import importlib.resources
 import os
 
 # The learned controllers: the registered controllers (controllers.base.CONTROLLER_NAMES) that run an exported
-# policy, shipped under assets/policies/<name> and replaceable with --checkpoint. The one list of them.
+# policy, shipped under assets/policies/<name> and replaceable with --checkpoint; the studies' learned rows (their
+# configs' `<name>_checkpoint` fields). The one list of them.
 LEARNED_CONTROLLERS = ("panodp", "dpd")
+# The Table I ablations (docs/TRAINING.md), also controllers that run an exported policy (--checkpoint applies),
+# shipped from the reduced-size runs under assets/policies/ablations_524/<name>; not rows of the studies' defaults.
+ABLATION_CONTROLLERS = ("no_gru", "no_circular", "concat_mlp")
+# Every controller that runs an exported policy.
+POLICY_CONTROLLERS = LEARNED_CONTROLLERS + ABLATION_CONTROLLERS
+# controller -> its shipped policy folder, relative to assets/policies/
+SHIPPED_POLICIES = {**{n: n for n in LEARNED_CONTROLLERS}, **{n: f"ablations_524/{n}" for n in ABLATION_CONTROLLERS}}
 
 # name -> its folder in the checkout, relative to the repository root (the package's parent folder).
 CHECKOUT_DIRS = {"assets": ("assets",), "configs": ("train", "configs")}
@@ -42,8 +50,10 @@ def config_dir() -> str:
 
 
 def shipped_policy_dir(variant: str) -> str:
-    """The shipped policy of a learned controller (`panodp`, `dpd`): assets/policies/<variant>."""
-    return os.path.join(assets_dir(), "policies", variant)
+    """The shipped policy of a policy controller (POLICY_CONTROLLERS): assets/policies/<SHIPPED_POLICIES[variant]>."""
+    if variant not in SHIPPED_POLICIES:
+        raise KeyError(f"no shipped policy for {variant!r}; known: {', '.join(SHIPPED_POLICIES)}")
+    return os.path.join(assets_dir(), "policies", *SHIPPED_POLICIES[variant].split("/"))
 
 
 def policy_dir(variant: str, checkpoint: str | None = None) -> str:

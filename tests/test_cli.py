@@ -30,10 +30,10 @@ def test_policy_options_reach_the_controller(cmd):
 
 @pytest.mark.parametrize("cmd", ["eval", "render"])
 @pytest.mark.parametrize("argv, flag, message", [
-    (["--controller", "dpd", "--stitch", "min"], "stitch", "applies to panodp, not 'dpd'"),
-    (["--controller", "orca", "--camera-width", "32"], "camera_width", "applies to panodp, dpd, not 'orca'"),
-    (["--controller", "goal", "--checkpoint", "x"], "checkpoint", "applies to panodp, dpd, not 'goal'"),
-    (["--controller", "goal", "--backend", "jax"], "backend", "applies to panodp, dpd, not 'goal'"),
+    (["--controller", "dpd", "--stitch", "min"], "stitch", "applies to panodp, no_gru, no_circular, not 'dpd'"),
+    (["--controller", "orca", "--camera-width", "32"], "camera_width", "applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'orca'"),
+    (["--controller", "goal", "--checkpoint", "x"], "checkpoint", "applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'goal'"),
+    (["--controller", "goal", "--backend", "jax"], "backend", "applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'goal'"),
 ])
 def test_policy_options_refused_for_other_controllers(cmd, argv, flag, message):
     named = f"{CONFIG_CLASS[cmd]}.{flag}:"
@@ -48,9 +48,9 @@ def test_eval_policy_option_for_a_non_learned_controller_is_a_one_line_error(mon
     monkeypatch.setattr(episode, "run", lambda cfg: pytest.fail("the run started"))
     assert cli.main(["eval", "--controller", "goal", "--stitch", "min", "--agents", "2"]) == 2
     err = capsys.readouterr().err
-    assert err == "panodp eval: error: EvalRun.stitch: applies to panodp, not 'goal'\n"
+    assert err == "panodp eval: error: EvalRun.stitch: applies to panodp, no_gru, no_circular, not 'goal'\n"
     assert cli.main(["eval", "--set", "controller=dcbf", "--set", "camera_width=16"]) == 2
-    assert "EvalRun.camera_width: applies to panodp, dpd, not 'dcbf'" in capsys.readouterr().err
+    assert "EvalRun.camera_width: applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'dcbf'" in capsys.readouterr().err
 
 
 # A toy `panodp eval` (4 drones, 1 map, 1 s episodes, the goal controller): the same run through flags and through
@@ -218,3 +218,20 @@ def test_train_set_is_refused_on_resume(tmp_path):
     args = cli.build_parser().parse_args(["train", "--resume", str(tmp_path), "--set", "lr=1e-4"])
     with pytest.raises(ConfigError, match="--set applies to a new run"):
         trainer.main(args)
+
+
+@pytest.mark.parametrize("controller", ["concat_mlp", pytest.param("no_gru", marks=pytest.mark.slow)])
+def test_eval_runs_a_shipped_table1_ablation_as_a_controller(controller, tmp_path, capsys):
+    """The Table I ablations are controllers with shipped policies (resources.SHIPPED_POLICIES): an evaluation
+    episode through the CLI, with the policy's own input (views for concat_mlp, the panorama for no_gru)."""
+    out = tmp_path / "e.json"
+    argv = ["eval", "--controller", controller, "--agents", "2", "--density", "0.5", "--maps", "1",
+            "--episode-s", "1", "--seed", "1", "--quiet", "--json", str(out)]
+    if controller == "concat_mlp":  # its input is the views themselves: a narrower camera is refused, by name
+        assert cli.main([*argv, "--camera-width", "8"]) == 2
+        err = capsys.readouterr().err
+        assert "--camera-width 8:" in err and "image_input 'views'" in err and "32 x 32" in err and not out.exists()
+    assert cli.main([*argv, "--camera-width", "32" if controller == "concat_mlp" else "8"]) == 0
+    result = json.loads(out.read_text())
+    assert result["config"]["controller"] == controller and len(result["maps"]) == 1
+    assert result["maps"][0]["episode_s"] == pytest.approx(1.0)

@@ -137,7 +137,7 @@ def test_depth_export_backends_agree_and_cli_backend_option(tmp_path, monkeypatc
     assert cli.main(["depth", "--scene", scene_xml, "--out", str(tmp_path / "x.npz"), "--backend", "kernel"]) == 0
     assert seen["s"].backend == "kernel"
     args = cli.build_parser().parse_args(["eval", "--controller", "goal", "--backend", "kernel"])
-    with pytest.raises(PanoDPError, match="EvalRun.backend: applies to panodp, dpd"):
+    with pytest.raises(PanoDPError, match="EvalRun.backend: applies to panodp, dpd, no_gru"):
         cli.eval_config(args)
     args = cli.build_parser().parse_args(["eval", "--controller", "panodp", "--backend", "jax"])
     assert cli.eval_config(args).controller_kwargs() == {"backend": "jax"}

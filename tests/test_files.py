@@ -87,7 +87,8 @@ def test_cli_refuses_bad_obstacle_files_in_one_line_before_work(folders, capsys)
     assert out.exists() and "user_rock" in out.read_text()
 
 
-@pytest.mark.parametrize("controller, other", [("panodp", "dpd"), ("dpd", "panodp")])
+@pytest.mark.parametrize("controller, other", [("panodp", "dpd"), ("dpd", "panodp"), ("no_gru", "panodp"),
+                                               ("panodp", "concat_mlp")])
 def test_a_policy_runs_only_under_its_own_variant(controller, other):
     with pytest.raises(ConfigError, match=f"holds a '{other}' policy .*meta.json: variant.*not '{controller}'; "
                                           f"run it with --controller {other}"):

@@ -4,6 +4,8 @@ imports the checkout's `train` / `eval` folders, and no panodp_mjx module reache
 import ast
 import os
 
+import pytest
+
 import panodp_mjx
 
 PKG_DIR = os.path.dirname(os.path.abspath(panodp_mjx.__file__))
@@ -154,9 +156,14 @@ def test_the_learned_controllers_are_one_list_of_registered_controllers_with_shi
     from panodp_mjx.controllers import base
     learned = resources.LEARNED_CONTROLLERS
     assert set(learned) <= set(base.CONTROLLER_NAMES) and jsonio.LEARNED_METHODS is learned
+    policies = resources.POLICY_CONTROLLERS  # the learned rows and the Table I ablations
+    assert policies[:len(learned)] == learned and set(policies) <= set(base.CONTROLLER_NAMES)
+    assert set(resources.SHIPPED_POLICIES) == set(policies)
     base._load_all()
-    assert all(name in base._REGISTRY for name in learned)
-    assert all(os.path.isfile(os.path.join(resources.shipped_policy_dir(n), "params.msgpack")) for n in learned)
+    assert all(name in base._REGISTRY for name in policies)
+    assert all(os.path.isfile(os.path.join(resources.shipped_policy_dir(n), "params.msgpack")) for n in policies)
+    with pytest.raises(KeyError, match="no shipped policy for 'dcbf'"):
+        resources.shipped_policy_dir("dcbf")
     # no hand-written copy of the list left in the package
     root = os.path.dirname(resources.__file__)
     copies = [os.path.relpath(os.path.join(d, f), root) for d, _, fs in os.walk(root) for f in fs if f.endswith(".py")

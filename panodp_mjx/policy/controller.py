@@ -1,4 +1,5 @@
-"""`panodp` / `dpd` controllers: a trained policy (shipped under assets/policies/ or any exported checkpoint)."""
+"""The policy controllers (`panodp`, `dpd` and the Table I ablations `no_gru`, `no_circular`, `concat_mlp`): a
+trained policy (shipped under assets/policies/, resources.SHIPPED_POLICIES, or any exported checkpoint)."""
 
 from __future__ import annotations
 
@@ -57,7 +58,7 @@ def load(checkpoint_dir: str, name: str | None = None, variant: str | None = Non
                           "actions), not a PanoDP controller; load it with panodp_mjx.learn.ppo.load_policy")
     if variant is not None and meta.get("variant") != variant:
         other = meta.get("variant")
-        hint = f"; run it with --controller {other}" if other in resources.LEARNED_CONTROLLERS else ""
+        hint = f"; run it with --controller {other}" if other in resources.POLICY_CONTROLLERS else ""
         raise ConfigError(f"--checkpoint {checkpoint_dir}: holds a {other!r} policy ({mfile}: variant), not "
                           f"{variant!r}{hint}")
     if not isinstance(meta.get("policy"), dict):
@@ -102,11 +103,15 @@ def _factory(variant: str):
             raise ConfigError(f"--checkpoint: {path} does not exist (no shipped {variant} policy; train one with "
                               f"`panodp train --config {variant}` and pass --checkpoint RUN/policy)")
         ctrl = load(path, name=variant, variant=variant)
+        if camera_width and ctrl.pcfg.image_input == "views" and camera_width != ctrl.sensor.width:
+            raise ConfigError(f"--camera-width {camera_width}: {path} takes its pooled camera views as they are "
+                              f"(image_input 'views'), so its cameras keep the size it was trained with "
+                              f"({ctrl.sensor.width} x {ctrl.sensor.height}); leave --camera-width out")
         ctrl = with_camera_width(ctrl, camera_width) if camera_width else ctrl
         ctrl = with_backend(ctrl, backend) if backend else ctrl
         return with_stitch(ctrl, stitch) if stitch else ctrl
     return make
 
 
-for _name in resources.LEARNED_CONTROLLERS:
+for _name in resources.POLICY_CONTROLLERS:
     register(_name)(_factory(_name))

@@ -25,7 +25,7 @@ import dataclasses
 import os
 from typing import Callable, Sequence
 
-from panodp_mjx import jsonio
+from panodp_mjx import jsonio, resources
 from panodp_mjx.config import ConfigError, DynamicsConfig
 from panodp_mjx.provenance import device_kind, today, versions
 from panodp_mjx.studies import stress, tables
@@ -46,9 +46,8 @@ def margin_key(m: float) -> str:
 def training_margin_range(method: str, controller_kwargs: dict | None = None) -> tuple[float, float] | None:
     """(lo, hi) of the margin input a learned method was trained on (its meta.json train_config.margin_range, else
     the TrainConfig default); None for a method that does not read the margin input."""
-    if method not in jsonio.LEARNED_METHODS:
+    if method not in resources.POLICY_CONTROLLERS:
         return None
-    from panodp_mjx import resources
     from panodp_mjx.policy import checkpoint
     from panodp_mjx.learn.training import TrainConfig
     try:

@@ -355,7 +355,7 @@ def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]
     comparing two result folders with each other: studies/agree.py)."""
     res, stale = {}, []
     for m in methods:
-        digest = policy_digest(m, (controller_kwargs or {}).get(m)) if m in LEARNED_METHODS else None
+        digest = policy_digest(m, (controller_kwargs or {}).get(m))  # None: not a policy controller
         pdigest = planner_digest(m, (controller_kwargs or {}).get(m))
         for c in cfgs:
             r = _read_json(os.path.join(out_dir, "runs", run_name(m, c) + ".json"))
@@ -367,7 +367,7 @@ def load_results(out_dir: str, methods: Sequence[str], cfgs: Sequence[RunConfig]
             if not current_only:
                 res.setdefault(m, {})[c.key] = r
                 continue
-            if m in LEARNED_METHODS and (r.get("signature") or {}).get("policy") != digest:
+            if digest is not None and (r.get("signature") or {}).get("policy") != digest:
                 stale.append(run_name(m, c))
                 continue
             if pdigest is not None and (r.get("signature") or {}).get("planner") != pdigest:
