@@ -81,7 +81,8 @@ def read_json_or_none(path: str | os.PathLike) -> Any:
 
 def policy_digest(method: str, controller_kwargs: dict | None = None) -> str | None:
     """sha1 (12 hex) of the weights a policy controller (resources.POLICY_CONTROLLERS) runs (its --checkpoint, else
-    the shipped policy); None for the other methods. Part of the run signature, so a new policy never reuses an old policy's run files."""
+    the shipped policy); None for the other methods. Part of the run signature, so a new policy never reuses an old
+    policy's run files."""
     if method not in POLICY_CONTROLLERS:
         return None
     import hashlib

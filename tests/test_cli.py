@@ -31,9 +31,12 @@ def test_policy_options_reach_the_controller(cmd):
 @pytest.mark.parametrize("cmd", ["eval", "render"])
 @pytest.mark.parametrize("argv, flag, message", [
     (["--controller", "dpd", "--stitch", "min"], "stitch", "applies to panodp, no_gru, no_circular, not 'dpd'"),
-    (["--controller", "orca", "--camera-width", "32"], "camera_width", "applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'orca'"),
-    (["--controller", "goal", "--checkpoint", "x"], "checkpoint", "applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'goal'"),
-    (["--controller", "goal", "--backend", "jax"], "backend", "applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'goal'"),
+    (["--controller", "orca", "--camera-width", "32"], "camera_width",
+     "applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'orca'"),
+    (["--controller", "goal", "--checkpoint", "x"], "checkpoint",
+     "applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'goal'"),
+    (["--controller", "goal", "--backend", "jax"], "backend",
+     "applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'goal'"),
 ])
 def test_policy_options_refused_for_other_controllers(cmd, argv, flag, message):
     named = f"{CONFIG_CLASS[cmd]}.{flag}:"
@@ -50,7 +53,8 @@ def test_eval_policy_option_for_a_non_learned_controller_is_a_one_line_error(mon
     err = capsys.readouterr().err
     assert err == "panodp eval: error: EvalRun.stitch: applies to panodp, no_gru, no_circular, not 'goal'\n"
     assert cli.main(["eval", "--set", "controller=dcbf", "--set", "camera_width=16"]) == 2
-    assert "EvalRun.camera_width: applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'dcbf'" in capsys.readouterr().err
+    assert ("EvalRun.camera_width: applies to panodp, dpd, no_gru, no_circular, concat_mlp, not 'dcbf'"
+            in capsys.readouterr().err)
 
 
 # A toy `panodp eval` (4 drones, 1 map, 1 s episodes, the goal controller): the same run through flags and through

@@ -14,9 +14,9 @@ from panodp_mjx.resources import POLICY_CONTROLLERS
 
 # The last seven are the pre-freeze settings of the privileged planners (panodp_mjx.baselines.TUNED_NAMES; a test
 # keeps the two lists equal): reference rows, never ranked.
-CONTROLLER_NAMES = ("goal", "panodp", "dpd", "no_gru", "no_circular", "concat_mlp", "dcbf", "ramft", "cbfaf", "hilcbf", "dwa", "apf", "orca",
-                    "dcbf_tuned", "ramft_tuned", "cbfaf_tuned", "hilcbf_tuned", "dwa_tuned", "apf_tuned",
-                    "orca_tuned")
+CONTROLLER_NAMES = ("goal", "panodp", "dpd", "no_gru", "no_circular", "concat_mlp", "dcbf", "ramft", "cbfaf",
+                    "hilcbf", "dwa", "apf", "orca", "dcbf_tuned", "ramft_tuned", "cbfaf_tuned", "hilcbf_tuned",
+                    "dwa_tuned", "apf_tuned", "orca_tuned")
 # `make` keyword arguments of the learned controllers: {keyword: the controllers it applies to}.
 POLICY_OPTIONS = {"checkpoint": POLICY_CONTROLLERS, "camera_width": POLICY_CONTROLLERS,
                   "backend": POLICY_CONTROLLERS, "stitch": ("panodp", "no_gru", "no_circular")}
