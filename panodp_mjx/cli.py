@@ -288,7 +288,7 @@ def cmd_train(a) -> int:
 STUDY_FLAGS = ("quick", "out", "methods", "seed", "panodp_checkpoint", "dpd_checkpoint", "tables_only", "quiet")
 STRESS_FLAGS = STUDY_FLAGS + ("maps", "episode_s", "shard", "configs", "protocol", "episode_progress", "panels",
                               "margins")
-OCCLUSION_FLAGS = STUDY_FLAGS + ("seeds", "drones", "horizon", "world_batch")
+OCCLUSION_FLAGS = STUDY_FLAGS + ("seeds", "drones", "horizon", "world_batch", "modes")
 EVAL_FLAGS = tuple((k, k) for k in (
     "controller", "layout", "agents", "density", "seed", "dynamic", "obstacles", "allow_outside_includes", "speed",
     "maps", "episode_s", "checkpoint", "camera_width", "backend", "stitch", "json", "quiet", "protocol"))
@@ -475,6 +475,8 @@ def build_parser() -> argparse.ArgumentParser:
         ("--seeds", "number of seeds (default 10; quick 2)"), ("--drones", "drones per seed (default 1024; quick 16)"),
         ("--horizon", "control steps T (default 165; quick 45)"),
         ("--world-batch", "worlds per jitted call (default 128; quick 2)")])
+    s.add_argument("--modes", type=_names("--modes"), default=argparse.SUPPRESS, metavar="multi,single",
+                   help="which modes to run / tabulate (default both; the paper's study is multi-drone only)")
     s.set_defaults(fn=cmd_bench)
 
     s = sub.add_parser("render", help="offscreen MP4 of an episode (panodp_mjx/studies/render.py, RenderConfig)")

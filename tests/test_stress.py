@@ -301,6 +301,16 @@ def test_occlusion_flags_map_onto_the_config_and_its_size():
     size = cfg.size()
     assert (size.seeds, size.n_drones, size.horizon, size.world_batch, size.first_seed) == (2, 64, 165, 4, 3)
     assert cfg.out_dir == "D" and stress.checkpoint_kwargs(cfg) == {"dpd": {"checkpoint": "p"}}
+    assert cfg.mode_names == occlusion.MODES
+    cfg = cli.occlusion_config(_parse("bench", "occlusion", "--modes", "multi"))
+    assert cfg.modes == ("multi",) and cfg.mode_names == ("multi",)
+
+
+@pytest.mark.parametrize("modes", [("multi", "both"), ("single", "single"), (), "multi"])
+def test_occlusion_refuses_unknown_or_repeated_modes_by_name(modes):
+    with pytest.raises(ValueError, match=r"OcclusionConfig\.modes: must be a non-empty list of distinct modes from "
+                                         r"multi, single"):
+        occlusion.OcclusionConfig(modes=modes)
 
 
 def test_each_study_has_its_own_options(capsys):
@@ -457,6 +467,15 @@ def test_occlusion_reruns_a_learned_method_when_its_weights_change(tmp_path, mon
                                tables_only=True)
     assert len(calls) == 4 and set(only["results"]["panodp"]) == {"multi", "single"}
     assert os.path.isfile(os.path.join(out, "occlusion.md"))
+    only = occlusion.run_study(["panodp"], out, controllers={"panodp": make("goal")}, progress=False,
+                               controller_kwargs={"panodp": {"checkpoint": str(pol["b"])}}, log=lambda _: None,
+                               modes=("multi",))
+    assert len(calls) == 4 and set(only["results"]["panodp"]) == {"multi"}  # one mode: only its (present) runs
+    os.remove(os.path.join(out, "runs", "panodp__single__none.json"))
+    occlusion.run_study(["panodp"], out, controllers={"panodp": make("goal")}, progress=False,
+                        controller_kwargs={"panodp": {"checkpoint": str(pol["b"])}}, log=lambda _: None,
+                        modes=("single",))
+    assert calls[4:] == ["single"]  # only the asked mode's missing run
 
 
 def test_an_interrupted_cpu_run_keeps_its_finished_maps(tmp_path, monkeypatch):

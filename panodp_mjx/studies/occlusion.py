@@ -50,7 +50,7 @@ from typing import Callable, Sequence, Tuple
 
 import numpy as np
 
-from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig
+from panodp_mjx.config import DynamicsConfig, EvalConfig, SceneConfig, _check
 from panodp_mjx.studies.stress import (DEFAULT_OUT, check_method_names, check_study_options, checkpoint_kwargs,
                                       out_dir_for)
 
@@ -93,6 +93,7 @@ class OcclusionConfig:
       seeds: number of seeds (null: 10; quick 2). drones: drones per seed (null: 1024; quick 16).
       horizon: control steps T (null: 165; quick 45). world_batch: worlds per jitted call (null: 128; quick 2).
       seed: first seed.
+      modes: which of MODES to run (null: both; the paper's study is multi-drone only).
       panodp_checkpoint, dpd_checkpoint: policy folder of the learned method (null: the shipped policy).
       tables_only: only rewrite the summary, Markdown and plot from the folder's run files; nothing is computed.
       quiet: no progress bars.
@@ -106,6 +107,7 @@ class OcclusionConfig:
     horizon: int | None = None
     world_batch: int | None = None
     seed: int = 0
+    modes: Tuple[str, ...] | None = None
     panodp_checkpoint: str | None = None
     dpd_checkpoint: str | None = None
     tables_only: bool = False
@@ -115,6 +117,10 @@ class OcclusionConfig:
         c = "OcclusionConfig"
         check_study_options(self, c, ("seeds", "drones", "horizon", "world_batch"))
         check_method_names(self.methods, c)
+        if self.modes is not None:
+            _check(isinstance(self.modes, tuple) and len(self.modes) > 0 and len(set(self.modes)) == len(self.modes)
+                   and all(m in MODES for m in self.modes), c, "modes",
+                   f"must be a non-empty list of distinct modes from {', '.join(MODES)}, got {self.modes!r}")
 
     @property
     def method_names(self) -> tuple[str, ...]:
@@ -123,6 +129,10 @@ class OcclusionConfig:
     @property
     def out_dir(self) -> str:
         return out_dir_for(self.out, "occlusion", self.quick)
+
+    @property
+    def mode_names(self) -> tuple[str, ...]:
+        return self.modes if self.modes is not None else MODES
 
     def size(self) -> OcclusionSize:
         """The study size: QUICK_SIZE or OcclusionSize() with the counts that are set."""
@@ -386,7 +396,8 @@ def _signature(cfg: OcclusionSize, veer: VeerConfig, policy: str | None = None) 
 
 def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionSize = OcclusionSize(),
               veer: VeerConfig = VeerConfig(), controllers: dict | None = None, controller_kwargs: dict | None = None,
-              progress: bool = True, log: Callable[[str], None] = print, tables_only: bool = False) -> dict:
+              progress: bool = True, log: Callable[[str], None] = print, tables_only: bool = False,
+              modes: Sequence[str] = MODES) -> dict:
     """Runs every method x mode x camera condition not yet on disk; writes the summary, Markdown and PNG.
 
     With tables_only=True nothing is computed: the summary, Markdown and PNG are rewritten from the run files
@@ -397,6 +408,7 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionSize = Occlusi
         only the 'none' condition). Unavailable ones are skipped with the reason.
       controllers: optional {name: Controller object} used instead of `controllers.make(name)` (tests).
       controller_kwargs: {name: kwargs for controllers.make}.
+      modes: which of MODES to run (with tables_only: which to tabulate).
     """
     from tqdm.auto import tqdm
     from panodp_mjx.studies.episode import controller_sensor
@@ -414,7 +426,7 @@ def run_study(methods: Sequence[str], out_dir: str, cfg: OcclusionSize = Occlusi
             log(f"skipping {m}: {skipped[m]}")
     todo = []
     for m, c in ctrls.items():
-        for mode in MODES:
+        for mode in modes:
             for cond, cams in camera_conditions(controller_sensor(c)):
                 todo.append((m, mode, cond, cams))
     B = lambda mode: math.ceil((cfg.n_worlds * (cfg.drones_per_world if mode == "single" else 1))
@@ -547,10 +559,10 @@ def plot(summary: dict, path: str) -> str:
 def run(cfg: OcclusionConfig) -> int:
     """`panodp bench occlusion`: the study of `cfg` (or, with cfg.tables_only, its summary from the run files)."""
     methods, size, out = list(cfg.method_names), cfg.size(), cfg.out_dir
-    print(f"occlusion study: methods {', '.join(methods)}, {size.seeds} seeds x "
+    print(f"occlusion study: methods {', '.join(methods)}, modes {', '.join(cfg.mode_names)}, {size.seeds} seeds x "
           f"{size.n_worlds * size.drones_per_world} drones, T = {size.horizon}, out {out}")
     summary = run_study(methods, out, size, controller_kwargs=checkpoint_kwargs(cfg), progress=not cfg.quiet,
-                        tables_only=cfg.tables_only)
+                        tables_only=cfg.tables_only, modes=cfg.mode_names)
     if not summary["results"]:
         print("occlusion study: nothing ran (no available method; see the messages above). A trained policy is "
               "expected under assets/policies/<variant>/ or via --panodp-checkpoint.")
