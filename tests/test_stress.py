@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 
 import numpy as np
@@ -371,6 +372,35 @@ def test_veer_right_left_vertical_and_not_head_on():
     assert summ["right_fraction"] == pytest.approx(2 / 3)
     assert summ["p_value_vs_half"] == pytest.approx(1.0)
     assert occlusion.binomial_two_sided_p(10, 10) == pytest.approx(2 / 1024)
+
+
+def test_binomial_p_is_exact_beyond_the_float_range_of_2_to_the_n():
+    from fractions import Fraction
+    n = 2000  # 2.0 ** 2000 overflows a float: 1024 drones per seed give ~2000 lateral passes
+    for k in (1000, 1040, 1100, 1200):
+        pk = math.comb(n, k)
+        exact = Fraction(sum(c for c in (math.comb(n, x) for x in range(n + 1)) if c <= pk), 2 ** n)
+        assert occlusion.binomial_two_sided_p(k, n) == pytest.approx(float(exact), rel=1e-9, abs=1e-300)
+    assert occlusion.binomial_two_sided_p(1000, 2000) == pytest.approx(1.0)
+
+
+def test_world_level_pass_side_statistics_count_worlds_not_passes():
+    world = lambda r, l: {"side": np.array(["right"] * r + ["left"] * l + ["vertical"], dtype=object),
+                          "s": np.r_[np.full(r, 1.0), np.full(l, -1.0), np.nan], "s_pred": np.zeros(r + l + 1)}
+    # one world with 20 right-hand passes, two with one left-hand pass each: 20 / 22 passes, but 1 world of 3
+    v = occlusion.veer_summary([world(20, 0), world(0, 1), world(0, 1), world(0, 0)])
+    assert (v["n_right"], v["n_left"], v["n_vertical"]) == (20, 2, 4)
+    assert v["p_value_vs_half"] < 1e-3  # as if the passes were independent
+    assert (v["n_worlds_lateral"], v["n_worlds_more_right"], v["n_worlds_more_left"]) == (3, 1, 2)
+    assert v["p_value_worlds"] == 1.0
+    lo, hi = v["right_ci95_worlds"]
+    assert lo < 0.5 < hi and hi - lo > 2 * (v["right_ci95"][1] - v["right_ci95"][0])
+    # many worlds each with the same 3:1 split: the world-level interval is about as narrow as the pass-level one
+    v = occlusion.veer_summary([world(3, 1)] * 200)
+    lo, hi = v["right_ci95_worlds"]
+    assert lo == pytest.approx(0.75, abs=1e-9) and hi == pytest.approx(0.75, abs=1e-9)  # no spread between worlds
+    assert v["n_worlds_more_right"] == 200 and v["p_value_worlds"] < 1e-50
+    assert np.isnan(occlusion.veer_summary([world(0, 0)])["right_ci95_worlds"][0])
 
 
 @pytest.mark.slow  # single-drone layouts flown: end to end

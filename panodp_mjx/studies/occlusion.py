@@ -34,6 +34,9 @@ laterally at that moment count as "vertical"; pairs never abreast (collision, st
 We report right / left fractions of the lateral passes with a Wilson 95 % interval and an exact two-sided binomial
 p-value against 50 %, the mean veer s - s_pred (s_pred: the straight-line signed miss at the encounter start), and
 how many of the lateral passes the straight-line prediction already put on the right / left (n_pred_right / left).
+Passes in one world share its layout, so they are not independent trials: the world-level statistics treat the
+world as the unit, a cluster-bootstrap 95 % interval of the right fraction (worlds resampled with replacement) and
+a sign test over worlds (worlds with more right- than left-hand passes against the reverse, ties left out).
 
 Output in DIR (default eval/results/occlusion[_quick]): runs/<method>__<mode>__<condition>.json (per-seed SR,
 arrival, veer counts; skipped when present, so the study resumes), occlusion.json (summary), occlusion.md, and
@@ -233,15 +236,37 @@ def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 
 
 def binomial_two_sided_p(k: int, n: int) -> float:
-    """Exact two-sided binomial test p-value of k successes in n trials against p = 1/2."""
+    """Exact two-sided binomial test p-value of k successes in n trials against p = 1/2 (log space: any n)."""
     if n == 0:
         return float("nan")
-    pk = [math.comb(n, x) / 2.0 ** n for x in range(n + 1)]
-    return float(min(1.0, sum(p for p in pk if p <= pk[k] * (1 + 1e-9))))
+    logp = [math.lgamma(n + 1) - math.lgamma(x + 1) - math.lgamma(n - x + 1) - n * math.log(2.0)
+            for x in range(n + 1)]
+    return float(min(1.0, sum(math.exp(lp) for lp in logp if lp <= logp[k] + 1e-9)))
+
+
+def cluster_bootstrap_interval(right: np.ndarray, lateral: np.ndarray, n_boot: int = 4000,
+                               seed: int = 0) -> tuple[float, float]:
+    """95 % percentile interval of sum(right) / sum(lateral) when whole worlds are resampled with replacement.
+
+    Passes within one world share its layout and policy state, so they are not independent trials; resampling
+    worlds (the clusters) keeps that dependence. right, lateral: (W,) counts per world with lateral > 0."""
+    W = len(lateral)
+    if W == 0 or lateral.sum() == 0:
+        return float("nan"), float("nan")
+    idx = np.random.default_rng(seed).integers(0, W, size=(n_boot, W))
+    lat = lateral[idx].sum(1)
+    frac = right[idx].sum(1) / np.maximum(lat, 1)
+    frac = frac[lat > 0]
+    return float(np.quantile(frac, 0.025)), float(np.quantile(frac, 0.975))
 
 
 def veer_summary(encounters: Sequence[dict]) -> dict:
-    """Counts and right-hand statistics over a list of `head_on_encounters` results."""
+    """Counts and right-hand statistics over a list of `head_on_encounters` results, one per world.
+
+    Besides the pass-level statistics (Wilson interval, binomial test: passes treated as independent) it gives the
+    world-level ones, which do not assume that: a cluster-bootstrap interval of the right fraction (worlds
+    resampled) and a sign test over worlds (worlds with more right- than left-hand passes against the reverse, ties
+    left out)."""
     side = np.concatenate([np.asarray(e["side"], dtype=object) for e in encounters]) if encounters else np.zeros(0)
     s = np.concatenate([np.asarray(e["s"], float) for e in encounters]) if encounters else np.zeros(0)
     s_pred = np.concatenate([np.asarray(e["s_pred"], float) for e in encounters]) if encounters else np.zeros(0)
@@ -250,10 +275,17 @@ def veer_summary(encounters: Sequence[dict]) -> dict:
     lo, hi = wilson_interval(n["right"], lateral)
     lat = np.isin(side, ["right", "left"])
     veer = s[lat] - s_pred[lat]
+    r_w = np.array([int(np.sum(np.asarray(e["side"], dtype=object) == "right")) for e in encounters], int)
+    l_w = np.array([int(np.sum(np.asarray(e["side"], dtype=object) == "left")) for e in encounters], int)
+    has = (r_w + l_w) > 0
+    w_right, w_left = int(np.sum(r_w > l_w)), int(np.sum(l_w > r_w))
+    clo, chi = cluster_bootstrap_interval(r_w[has], (r_w + l_w)[has])
     return {"n_head_on": int(side.size), **{f"n_{k}": v for k, v in n.items()},
             "n_pred_right": int(np.sum(s_pred[lat] > 0)), "n_pred_left": int(np.sum(s_pred[lat] < 0)),
             "right_fraction": n["right"] / lateral if lateral else float("nan"),
             "right_ci95": [lo, hi], "p_value_vs_half": binomial_two_sided_p(n["right"], lateral),
+            "n_worlds_lateral": int(np.sum(has)), "n_worlds_more_right": w_right, "n_worlds_more_left": w_left,
+            "right_ci95_worlds": [clo, chi], "p_value_worlds": binomial_two_sided_p(w_right, w_right + w_left),
             "mean_lateral_m": float(np.mean(s[lat])) if lateral else float("nan"),
             "mean_veer_m": float(np.mean(veer)) if lateral else float("nan"),
             "veer_right_fraction": float(np.mean(veer > 0)) if lateral else float("nan")}
@@ -478,8 +510,10 @@ def render_markdown(summary: dict) -> str:
         lines += [f"* `{m}` not run: {why}"]
     for m, modes in summary["results"].items():
         lines += ["", f"## {m}", "", "| mode | condition | SR (%) | Δ (pp) | arrival (%) | head-on | right | left | "
-                  "vertical | unresolved | right fraction [95% CI] | p vs 50% | mean veer (m) | straight-line R / L |",
-                  "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: |"]
+                  "vertical | unresolved | right fraction [95% CI] | p vs 50% | worlds R / L | 95% CI, worlds | p, worlds | "
+                  "mean veer (m) | straight-line R / L |",
+                  "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | --- | ---: | "
+                  "---: | ---: |"]
         for mode, conds in modes.items():
             base = conds.get("none", {}).get("sr_mean")
             for cond, r in conds.items():
@@ -491,20 +525,27 @@ def render_markdown(summary: dict) -> str:
                     ci = v["right_ci95"]
                     fr = (f"{v['right_fraction']:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]"
                           if v["n_right"] + v["n_left"] else "–")
+                    lat = v["n_right"] + v["n_left"]
+                    cw = v.get("right_ci95_worlds")  # absent in run files written before the world-level test
+                    wr = v.get("n_worlds_more_right")
                     row += [str(v["n_head_on"]), str(v["n_right"]), str(v["n_left"]), str(v["n_vertical"]),
                             str(v["n_unresolved"]), fr,
-                            f"{v['p_value_vs_half']:.3g}" if v["n_right"] + v["n_left"] else "–",
-                            f"{v['mean_veer_m']:+.2f}" if v["n_right"] + v["n_left"] else "–",
+                            f"{v['p_value_vs_half']:.3g}" if lat else "–",
+                            f"{wr} / {v['n_worlds_more_left']}" if wr is not None else "–",
+                            f"[{cw[0]:.2f}, {cw[1]:.2f}]" if cw is not None and lat else "–",
+                            f"{v['p_value_worlds']:.3g}" if wr is not None and wr + v["n_worlds_more_left"] else "–",
+                            f"{v['mean_veer_m']:+.2f}" if lat else "–",
                             f"{v.get('n_pred_right', '–')} / {v.get('n_pred_left', '–')}"]
                 else:
-                    row += ["–"] * 9
+                    row += ["–"] * 12
                 lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
 
 
 def plot(summary: dict, path: str) -> str:
     """Top: SR ± 1 std per camera condition, multi vs single drone. Bottom (if any head-on pass was seen): fraction
-    of lateral head-on passes that were right-hand, with the Wilson 95 % interval. One column per method."""
+    of lateral head-on passes that were right-hand, with the world-level (cluster-bootstrap) 95 % interval, or the
+    Wilson interval for run files that lack it. One column per method."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -540,7 +581,7 @@ def plot(summary: dict, path: str) -> str:
                 n = v.get("n_right", 0) + v.get("n_left", 0)
                 ns.append(n)
                 f = v.get("right_fraction", np.nan) if n else np.nan
-                ci = v.get("right_ci95", [np.nan, np.nan]) if n else [np.nan, np.nan]
+                ci = v.get("right_ci95_worlds", v.get("right_ci95", [np.nan, np.nan])) if n else [np.nan, np.nan]
                 fr.append(f); lo.append(f - ci[0] if n else 0); hi.append(ci[1] - f if n else 0)
             ax.bar(x, fr, 0.5, yerr=[lo, hi], capsize=3, color="tab:green")
             for xi, n, f in zip(x, ns, fr):
@@ -549,7 +590,7 @@ def plot(summary: dict, path: str) -> str:
             ax.set_xticks(x, labels, rotation=20)
             ax.set_ylim(0, 1.05)
             ax.set_ylabel("right-hand passes / lateral passes")
-            ax.set_title(f"{m}: head-on pass side (multi-drone, 95% CI)")
+            ax.set_title(f"{m}: head-on pass side (multi-drone, 95% CI over worlds)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
