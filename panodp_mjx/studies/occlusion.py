@@ -251,12 +251,10 @@ def cluster_bootstrap_interval(right: np.ndarray, lateral: np.ndarray, n_boot: i
     Passes within one world share its layout and policy state, so they are not independent trials; resampling
     worlds (the clusters) keeps that dependence. right, lateral: (W,) counts per world with lateral > 0."""
     W = len(lateral)
-    if W == 0 or lateral.sum() == 0:
+    if W == 0:
         return float("nan"), float("nan")
     idx = np.random.default_rng(seed).integers(0, W, size=(n_boot, W))
-    lat = lateral[idx].sum(1)
-    frac = right[idx].sum(1) / np.maximum(lat, 1)
-    frac = frac[lat > 0]
+    frac = right[idx].sum(1) / lateral[idx].sum(1)  # every world has lateral > 0, so every resample does
     return float(np.quantile(frac, 0.025)), float(np.quantile(frac, 0.975))
 
 
@@ -267,7 +265,8 @@ def veer_summary(encounters: Sequence[dict]) -> dict:
     world-level ones, which do not assume that: a cluster-bootstrap interval of the right fraction (worlds
     resampled) and a sign test over worlds (worlds with more right- than left-hand passes against the reverse, ties
     left out)."""
-    side = np.concatenate([np.asarray(e["side"], dtype=object) for e in encounters]) if encounters else np.zeros(0)
+    sides = [np.asarray(e["side"], dtype=object) for e in encounters]
+    side = np.concatenate(sides) if encounters else np.zeros(0)
     s = np.concatenate([np.asarray(e["s"], float) for e in encounters]) if encounters else np.zeros(0)
     s_pred = np.concatenate([np.asarray(e["s_pred"], float) for e in encounters]) if encounters else np.zeros(0)
     n = {k: int(np.sum(side == k)) for k in ("right", "left", "vertical", "unresolved")}
@@ -275,8 +274,8 @@ def veer_summary(encounters: Sequence[dict]) -> dict:
     lo, hi = wilson_interval(n["right"], lateral)
     lat = np.isin(side, ["right", "left"])
     veer = s[lat] - s_pred[lat]
-    r_w = np.array([int(np.sum(np.asarray(e["side"], dtype=object) == "right")) for e in encounters], int)
-    l_w = np.array([int(np.sum(np.asarray(e["side"], dtype=object) == "left")) for e in encounters], int)
+    r_w = np.array([int(np.sum(w == "right")) for w in sides], int)
+    l_w = np.array([int(np.sum(w == "left")) for w in sides], int)
     has = (r_w + l_w) > 0
     w_right, w_left = int(np.sum(r_w > l_w)), int(np.sum(l_w > r_w))
     clo, chi = cluster_bootstrap_interval(r_w[has], (r_w + l_w)[has])
@@ -522,10 +521,8 @@ def render_markdown(summary: dict) -> str:
                        f"{100 * r['arrival_mean']:.1f}"]
                 v = r.get("veer")
                 if v:
-                    ci = v["right_ci95"]
-                    fr = (f"{v['right_fraction']:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]"
-                          if v["n_right"] + v["n_left"] else "–")
-                    lat = v["n_right"] + v["n_left"]
+                    ci, lat = v["right_ci95"], v["n_right"] + v["n_left"]
+                    fr = f"{v['right_fraction']:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]" if lat else "–"
                     cw = v.get("right_ci95_worlds")  # absent in run files written before the world-level test
                     wr = v.get("n_worlds_more_right")
                     row += [str(v["n_head_on"]), str(v["n_right"]), str(v["n_left"]), str(v["n_vertical"]),
