@@ -17,12 +17,13 @@ import os
 # configs' `<name>_checkpoint` fields). The one list of them.
 LEARNED_CONTROLLERS = ("panodp", "dpd")
 # The Table I ablations (docs/TRAINING.md), also controllers that run an exported policy (--checkpoint applies),
-# shipped from the reduced-size runs under assets/policies/ablations_524/<name>; not rows of the studies' defaults.
+# shipped from the reduced Table I's runs under assets/policies/table1_1050/<name> (beside that table's PanoDP and
+# DPD†, 1 050 iterations each); not rows of the studies' defaults.
 ABLATION_CONTROLLERS = ("no_gru", "no_circular", "concat_mlp")
 # Every controller that runs an exported policy.
 POLICY_CONTROLLERS = LEARNED_CONTROLLERS + ABLATION_CONTROLLERS
 # controller -> its shipped policy folder, relative to assets/policies/
-SHIPPED_POLICIES = {**{n: n for n in LEARNED_CONTROLLERS}, **{n: f"ablations_524/{n}" for n in ABLATION_CONTROLLERS}}
+SHIPPED_POLICIES = {**{n: n for n in LEARNED_CONTROLLERS}, **{n: f"table1_1050/{n}" for n in ABLATION_CONTROLLERS}}
 
 # name -> its folder in the checkout, relative to the repository root (the package's parent folder).
 CHECKOUT_DIRS = {"assets": ("assets",), "configs": ("train", "configs")}

@@ -335,7 +335,7 @@ def test_non_finite_step_is_skipped_and_counted(tiny_run):
 
 def test_shipped_policy_pairs_load_and_have_equal_budgets():
     """Both shipped pairs (default CPU pair, H100 pair) load as controllers, and within a pair the two variants had
-    the same training budget and schedule (the same budget for both)."""
+    the same training budget and schedule; so do the reduced Table I's five exports."""
     import json
     from panodp_mjx.controllers import make
     from panodp_mjx.policy.controller import ASSETS
@@ -350,14 +350,20 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
                             m["train_config"]["batch_drones"], m["train_config"]["horizon"])
         assert budget(metas["panodp"]) == budget(metas["dpd"]), pair
     assert budget(metas["panodp"])[0] == 524
-    # the reduced Table I's ablation exports: each loads as its own variant, with the H100 pair's budget
+    # the reduced Table I's five exports (the ablation controllers' shipped policies among them): each loads as its
+    # own variant, and all five had the same budget and schedule (1 050 iterations of a 1 050-iteration cosine)
+    from panodp_mjx import resources
     from panodp_mjx.policy.controller import load
-    ablations = os.path.join(ASSETS, "ablations_524")
-    assert os.listdir(ablations)
-    for v in sorted(os.listdir(ablations)):
-        d = os.path.join(ablations, v)
+    table = os.path.join(ASSETS, "table1_1050")
+    assert sorted(os.listdir(table)) == sorted(resources.LEARNED_CONTROLLERS + resources.ABLATION_CONTROLLERS)
+    budgets = set()
+    for v in sorted(os.listdir(table)):
+        d = os.path.join(table, v)
         assert load(d, variant=v).pcfg.variant == v
-        assert budget(json.load(open(os.path.join(d, "meta.json")))) == budget(metas["panodp"]), v
+        budgets.add(budget(json.load(open(os.path.join(d, "meta.json")))))
+    assert budgets == {(1050, 1050, 32, 64)}, budgets
+    for v in resources.ABLATION_CONTROLLERS:
+        assert resources.shipped_policy_dir(v) == os.path.join(table, v)
 
 
 def test_tensorboard_events_beside_the_log(tiny_run, tmp_path):
