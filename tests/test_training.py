@@ -355,7 +355,7 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
     from panodp_mjx import resources
     from panodp_mjx.policy.controller import load
     table = os.path.join(ASSETS, "table1_1050")
-    assert sorted(os.listdir(table)) == sorted(resources.LEARNED_CONTROLLERS + resources.ABLATION_CONTROLLERS)
+    assert sorted(os.listdir(table)) == sorted(resources.POLICY_CONTROLLERS)
     budgets = set()
     for v in sorted(os.listdir(table)):
         d = os.path.join(table, v)
