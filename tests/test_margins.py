@@ -75,6 +75,10 @@ def test_toy_margin_table(tmp_path):
     # a second call loads everything
     s2 = margins.run_margins(["goal", "dcbf"], [cfg], (0.0, 0.2), out, maps=1, episode_s=0.5, log=lambda _: None)
     assert s2["ran"] == [] and len(s2["already_done"]) == 4
+    # the first invocation's record survives the second's summary
+    saved = stress._read_json(os.path.join(out, "margins", "margin_summary.json"))
+    assert saved["already_done"] == s2["already_done"] and len(saved["earlier"]) == 1
+    assert sorted(saved["earlier"][0]["ran"]) == sorted(s["ran"]) and "earlier" not in saved["earlier"][0]
     # the front door: `panodp bench stress --margins` (StressConfig.margins -> margins.run); bad margins are
     # refused by field name before any work
     argv = ["bench", "stress", "--margins", "0,0.2", "--methods", "goal,dcbf", "--out", out, "--set", "maps=1",

@@ -16,7 +16,7 @@ margin is a planner parameter (docs/BASELINES.md).
 
 Output: DIR/margins/margin_table.md / .tex (one block per configuration: rows = methods, column groups = margins,
 SR / CR / MFCT / success with arrival, ranked per column among the ranked methods as in the stress table) and
-margin_summary.json.
+margin_summary.json (this invocation; those of earlier invocations on the same folder under "earlier").
 """
 
 from __future__ import annotations
@@ -133,7 +133,11 @@ def run_margins(methods: Sequence[str], cfgs: Sequence[stress.RunConfig], margin
                "input_margins": inputs, "device": device_kind(), "date": today(), "versions": versions()}
     summary["tables"] = list(write_margin_tables(out_dir, methods, cfgs, margins, protocol.name, controller_kwargs,
                                                  summary))
-    jsonio.write_json(summary, os.path.join(out_dir, "margins", "margin_summary.json"))
+    path = os.path.join(out_dir, "margins", "margin_summary.json")
+    prev = jsonio.read_json_or_none(path)
+    if prev:  # one folder, several invocations (e.g. N = 64, later N = 256): keep the record of the earlier ones
+        summary["earlier"] = prev.pop("earlier", []) + [prev]
+    jsonio.write_json(summary, path)
     log(f"margin table: ran {len(ran)}, {len(loaded)} already done, {len(failed)} failed; wrote "
         f"{', '.join(summary['tables'])}")
     return summary
