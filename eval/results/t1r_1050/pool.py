@@ -27,7 +27,7 @@ for v, _ in V:
     ms = {m["seed"]: m for f in glob.glob(f"eval/results/t1r_1050/seed1/{v}_n64_rho1*.json") for m in json.load(open(f))["maps"]}
     if sorted(ms) == list(range(12)):
         s1[v] = [ms[s] for s in range(12)]
-sr = lambda ms: np.array([m["sr"] for m in ms])
+sr_of = lambda ms: np.array([m["sr"] for m in ms])
 se = lambda d: f"{d.mean():+.1f} ± {d.std(ddof=1) / np.sqrt(len(d)):.1f} pp ({(d > 0).sum()} / {(d < 0).sum()} maps)"
 if s1:
     print("\n| training run | maps | SR (%) mean ± std | CR (1/s) | arrival (%) | speed (m/s) |")
@@ -37,15 +37,15 @@ if s1:
             continue
         for tag, ms in [(f"seed 0 (`table1_1050/{v}`)", per[v]), (f"seed 1 (`table1_1050_seed1/{v}`)", s1[v])]:
             f = lambda k: np.mean([m[k] for m in ms])
-            print(f"| {name}, {tag} | 12 | {100 * sr(ms).mean():.1f} ± {100 * sr(ms).std():.1f} | {f('cr'):.3f} | {100 * f('arrival'):.1f} | {f('speed'):.2f} |")
+            print(f"| {name}, {tag} | 12 | {100 * sr_of(ms).mean():.1f} ± {100 * sr_of(ms).std():.1f} | {f('cr'):.3f} | {100 * f('arrival'):.1f} | {f('speed'):.2f} |")
     for v, name in V:
         if v in s1:
-            print(f"\n{name}: seed 1 − seed 0, SR, paired: {se((sr(s1[v]) - sr(per[v])) * 100)}")
-            print(f"{name} seed 1 SR per map (%): " + " / ".join(f"{100 * x:.1f}" for x in sr(s1[v])))
+            print(f"\n{name}: seed 1 − seed 0, SR, paired: {se((sr_of(s1[v]) - sr_of(per[v])) * 100)}")
+            print(f"{name} seed 1 SR per map (%): " + " / ".join(f"{100 * x:.1f}" for x in sr_of(s1[v])))
 if "panodp" in s1:
-    p1, g = sr(s1["panodp"]), sr(per["no_gru"])
+    p1, g = sr_of(s1["panodp"]), sr_of(per["no_gru"])
     print(f"w/o GRU − PanoDP seed 1, SR, paired: {se((g - p1) * 100)}")
     print(f"w/o GRU − mean of the two PanoDP seeds, SR, paired: {se((g - (p + p1) / 2) * 100)}")
     if "concat_mlp" in s1:
-        c2 = (sr(per["concat_mlp"]) + sr(s1["concat_mlp"])) / 2
+        c2 = (sr_of(per["concat_mlp"]) + sr_of(s1["concat_mlp"])) / 2
         print(f"mean of the two PanoDP seeds − mean of the two concat MLP seeds, SR, paired: {se(((p + p1) / 2 - c2) * 100)}")
