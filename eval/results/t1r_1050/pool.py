@@ -2,7 +2,7 @@
 folder and prints the Markdown table of docs/TRAINING.md ("twelve maps"). Run from the repository root:
     .venv/bin/python eval/results/t1r_1050/pool.py
 std: over maps (population, as `panodp eval`); paired: PanoDP minus the variant on the same map, mean and standard error.
-Then, when seed1/ holds its twelve maps, the second PanoDP training seed (docs/TRAINING.md, "A second training seed")."""
+Then, for each variant whose seed1/ holds its twelve maps, its second training seed (docs/TRAINING.md, "A second training seed")."""
 import glob, json, numpy as np
 V = [("panodp", "PanoDP"), ("dpd", "DPD†"), ("no_gru", "w/o GRU"), ("no_circular", "w/o circular conv"), ("concat_mlp", "Concat MLP")]
 per = {}
@@ -46,6 +46,11 @@ if "panodp" in s1:
     p1, g = sr_of(s1["panodp"]), sr_of(per["no_gru"])
     print(f"w/o GRU − PanoDP seed 1, SR, paired: {se((g - p1) * 100)}")
     print(f"w/o GRU − mean of the two PanoDP seeds, SR, paired: {se((g - (p + p1) / 2) * 100)}")
+    if "no_gru" in s1:
+        g1 = sr_of(s1["no_gru"])
+        print(f"w/o GRU seed 1 − PanoDP seed 0, SR, paired: {se((g1 - p) * 100)}")
+        print(f"w/o GRU seed 1 − PanoDP seed 1, SR, paired: {se((g1 - p1) * 100)}")
+        print(f"mean of the two w/o GRU seeds − mean of the two PanoDP seeds, SR, paired: {se(((g + g1) / 2 - (p + p1) / 2) * 100)}")
     if "concat_mlp" in s1:
         c2 = (sr_of(per["concat_mlp"]) + sr_of(s1["concat_mlp"])) / 2
         print(f"mean of the two PanoDP seeds − mean of the two concat MLP seeds, SR, paired: {se(((p + p1) / 2 - c2) * 100)}")
