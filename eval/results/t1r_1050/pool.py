@@ -54,3 +54,10 @@ if "panodp" in s1:
     if "concat_mlp" in s1:
         c2 = (sr_of(per["concat_mlp"]) + sr_of(s1["concat_mlp"])) / 2
         print(f"mean of the two PanoDP seeds − mean of the two concat MLP seeds, SR, paired: {se(((p + p1) / 2 - c2) * 100)}")
+    if "dpd" in s1:
+        d0, d1 = sr_of(per["dpd"]), sr_of(s1["dpd"])
+        print(f"PanoDP seed 1 − DPD† seed 1, SR, paired: {se((p1 - d1) * 100)}")
+        print(f"mean of the two PanoDP seeds − mean of the two DPD† seeds, SR, paired: {se(((p + p1) / 2 - (d0 + d1) / 2) * 100)}")
+        a = lambda ms: np.array([m["arrival"] for m in ms])
+        print(f"mean of the two PanoDP seeds − mean of the two DPD† seeds, arrival, paired: "
+              f"{se(((a(per['panodp']) + a(s1['panodp'])) / 2 - (a(per['dpd']) + a(s1['dpd'])) / 2) * 100)}")
