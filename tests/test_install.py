@@ -53,6 +53,20 @@ def test_gpu_wheels_pin_the_locked_versions():
                                           f"{pins.get(name)}"
 
 
+def test_tree_leaves_room_for_the_gpu_wheels():
+    """A GPU call carries the tracked tree plus bench/gpu_wheels.sh's wheels (~19 MB), under 64 MiB in all: the
+    tracked files must leave that room (git-tracked bytes, so a clean clone measures what the device copies)."""
+    if not os.path.isdir(os.path.join(ROOT, ".git")) or shutil.which("git") is None:
+        pytest.skip("not a git checkout")
+    names = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout.split(b"\0")
+    paths = [os.path.join(ROOT, n.decode()) for n in names if n]
+    total = sum(os.path.getsize(p) for p in paths if os.path.isfile(p))
+    budget = (64 - 20) * 2**20
+    big = sorted(((os.path.getsize(p), os.path.relpath(p, ROOT)) for p in paths if os.path.isfile(p)), reverse=True)[:5]
+    assert total <= budget, f"tracked files {total / 2**20:.1f} MiB > {budget / 2**20:.0f} MiB (64 MiB minus ~20 MiB " \
+                            f"of GPU wheels); largest: {big}"
+
+
 def test_results_record_package_versions():
     from importlib import metadata
     v = provenance.versions()
