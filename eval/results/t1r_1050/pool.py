@@ -54,6 +54,10 @@ if "panodp" in s1:
     if "concat_mlp" in s1:
         c2 = (sr_of(per["concat_mlp"]) + sr_of(s1["concat_mlp"])) / 2
         print(f"mean of the two PanoDP seeds − mean of the two concat MLP seeds, SR, paired: {se(((p + p1) / 2 - c2) * 100)}")
+    if "no_circular" in s1:
+        n0, n1 = sr_of(per["no_circular"]), sr_of(s1["no_circular"])
+        print(f"w/o circular conv seed 1 − PanoDP seed 1, SR, paired: {se((n1 - p1) * 100)}")
+        print(f"mean of the two w/o circular conv seeds − mean of the two PanoDP seeds, SR, paired: {se(((n0 + n1) / 2 - (p + p1) / 2) * 100)}")
     if "dpd" in s1:
         d0, d1 = sr_of(per["dpd"]), sr_of(s1["dpd"])
         print(f"PanoDP seed 1 − DPD† seed 1, SR, paired: {se((p1 - d1) * 100)}")
