@@ -59,10 +59,9 @@ def test_tree_leaves_room_for_the_gpu_wheels():
     if not os.path.isdir(os.path.join(ROOT, ".git")) or shutil.which("git") is None:
         pytest.skip("not a git checkout")
     names = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout.split(b"\0")
-    paths = [os.path.join(ROOT, n.decode()) for n in names if n]
-    total = sum(os.path.getsize(p) for p in paths if os.path.isfile(p))
-    budget = (64 - 20) * 2**20
-    big = sorted(((os.path.getsize(p), os.path.relpath(p, ROOT)) for p in paths if os.path.isfile(p)), reverse=True)[:5]
+    sizes = sorted(((os.path.getsize(os.path.join(ROOT, n.decode())), n.decode()) for n in names
+                    if n and os.path.isfile(os.path.join(ROOT, n.decode()))), reverse=True)
+    total, big, budget = sum(b for b, _ in sizes), sizes[:5], (64 - 20) * 2**20
     assert total <= budget, f"tracked files {total / 2**20:.1f} MiB > {budget / 2**20:.0f} MiB (64 MiB minus ~20 MiB " \
                             f"of GPU wheels); largest: {big}"
 

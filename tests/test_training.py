@@ -367,7 +367,7 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
     # second training seeds of reduced variants: each the same budget and config as its seed-0 run but for its seed
     # (and run name)
     seed1 = os.path.join(ASSETS, "table1_1050_seed1")
-    assert sorted(os.listdir(seed1)) == ["concat_mlp", "dpd", "no_circular", "no_gru", "panodp"]
+    assert sorted(os.listdir(seed1)) == sorted(resources.POLICY_CONTROLLERS)
     for v in os.listdir(seed1):
         d1 = os.path.join(seed1, v)
         m0, m1 = (json.load(open(os.path.join(d, "meta.json"))) for d in (os.path.join(table, v), d1))
