@@ -46,22 +46,20 @@ if "panodp" in s1:
     p1, g = sr_of(s1["panodp"]), sr_of(per["no_gru"])
     print(f"w/o GRU − PanoDP seed 1, SR, paired: {se((g - p1) * 100)}")
     print(f"w/o GRU − mean of the two PanoDP seeds, SR, paired: {se((g - (p + p1) / 2) * 100)}")
+    # the mean of a variant's two seeds per map (SR, or another per-map key)
+    two = lambda v, k="sr": (np.array([m[k] for m in per[v]]) + np.array([m[k] for m in s1[v]])) / 2
     if "no_gru" in s1:
         g1 = sr_of(s1["no_gru"])
         print(f"w/o GRU seed 1 − PanoDP seed 0, SR, paired: {se((g1 - p) * 100)}")
         print(f"w/o GRU seed 1 − PanoDP seed 1, SR, paired: {se((g1 - p1) * 100)}")
-        print(f"mean of the two w/o GRU seeds − mean of the two PanoDP seeds, SR, paired: {se(((g + g1) / 2 - (p + p1) / 2) * 100)}")
+        print(f"mean of the two w/o GRU seeds − mean of the two PanoDP seeds, SR, paired: {se((two('no_gru') - two('panodp')) * 100)}")
     if "concat_mlp" in s1:
-        c2 = (sr_of(per["concat_mlp"]) + sr_of(s1["concat_mlp"])) / 2
-        print(f"mean of the two PanoDP seeds − mean of the two concat MLP seeds, SR, paired: {se(((p + p1) / 2 - c2) * 100)}")
+        print(f"mean of the two PanoDP seeds − mean of the two concat MLP seeds, SR, paired: {se((two('panodp') - two('concat_mlp')) * 100)}")
     if "no_circular" in s1:
-        n0, n1 = sr_of(per["no_circular"]), sr_of(s1["no_circular"])
-        print(f"w/o circular conv seed 1 − PanoDP seed 1, SR, paired: {se((n1 - p1) * 100)}")
-        print(f"mean of the two w/o circular conv seeds − mean of the two PanoDP seeds, SR, paired: {se(((n0 + n1) / 2 - (p + p1) / 2) * 100)}")
+        print(f"w/o circular conv seed 1 − PanoDP seed 1, SR, paired: {se((sr_of(s1['no_circular']) - p1) * 100)}")
+        print(f"mean of the two w/o circular conv seeds − mean of the two PanoDP seeds, SR, paired: {se((two('no_circular') - two('panodp')) * 100)}")
     if "dpd" in s1:
-        d0, d1 = sr_of(per["dpd"]), sr_of(s1["dpd"])
-        print(f"PanoDP seed 1 − DPD† seed 1, SR, paired: {se((p1 - d1) * 100)}")
-        print(f"mean of the two PanoDP seeds − mean of the two DPD† seeds, SR, paired: {se(((p + p1) / 2 - (d0 + d1) / 2) * 100)}")
-        a = lambda ms: np.array([m["arrival"] for m in ms])
+        print(f"PanoDP seed 1 − DPD† seed 1, SR, paired: {se((p1 - sr_of(s1['dpd'])) * 100)}")
+        print(f"mean of the two PanoDP seeds − mean of the two DPD† seeds, SR, paired: {se((two('panodp') - two('dpd')) * 100)}")
         print(f"mean of the two PanoDP seeds − mean of the two DPD† seeds, arrival, paired: "
-              f"{se(((a(per['panodp']) + a(s1['panodp'])) / 2 - (a(per['dpd']) + a(s1['dpd'])) / 2) * 100)}")
+              f"{se((two('panodp', 'arrival') - two('dpd', 'arrival')) * 100)}")
