@@ -13,6 +13,8 @@ done
 source ${SETUP:-bench/gpu_setup.sh} || exit 1  # SETUP=/dev/null: a local dry run in the .venv
 O=${OUT:-/tmp/out}; mkdir -p $O
 export PYTHONUNBUFFERED=1
+# the console of a run without its progress-bar redraws: the last bar before each other line is kept
+BARS='/\| *[0-9]+\/[0-9]+ \[[0-9:]+</ {bar=$0; next} NF {if (bar != "") print bar; bar=""; print} END {if (bar != "") print bar}'
 F='Failed to import (mujoco_)?warp|warp-lang|Pallas Triton backend is deprecated|return rule\(ctx'
 
 # train: several training runs side by side on one GPU, each started or resumed, and brought back.
@@ -48,7 +50,7 @@ task_train() {
     dir=runs/paper/$name
     newest=$(ls -d $dir/ckpt_* 2>/dev/null | sort -t_ -k2 -n | tail -1)
     for c in $(ls -d $dir/ckpt_* 2>/dev/null); do [ "$c" = "$newest" ] || rm -rf "$c"; done
-    grep -v -i warp $O/$name.log | tr '\r' '\n' | grep -v "it/s\]$" > $dir/train.log
+    grep -v -i warp $O/$name.log | tr '\r' '\n' | awk "$BARS" > $dir/train.log
     tar czf $O/$name.tgz -C runs/paper $name && rm $O/$name.log
     echo "== $name: $(ls $dir | tr '\n' ' ')"; tail -3 $dir/train.log
   done

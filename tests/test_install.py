@@ -66,6 +66,23 @@ def test_tree_leaves_room_for_the_gpu_wheels():
                             f"of GPU wheels); largest: {big}"
 
 
+def test_gpu_train_log_keeps_the_last_progress_bar_only():
+    """bench/gpu.sh's train task files each run's console without tqdm's redraws (a 9-minute chunk writes ~1 000):
+    its awk filter keeps the last bar before every other line and at the end, and every other line as it is."""
+    if shutil.which("awk") is None:
+        pytest.skip("no awk")
+    text = open(os.path.join(ROOT, "bench", "gpu.sh")).read()
+    bars = re.search(r"^BARS='(.*)'$", text, re.M).group(1)
+    log = "\n".join(["[train] start", "run:  1%|   | 10/5000 [00:05<40:00,  2.0it/s]",
+                     "run:  2%|   | 20/5000 [00:10<39:00,  2.1it/s, loss=0.3, succ=0.9]", "",
+                     "[train] resumed", "run: 60%|██ | 3003/5000 [08:36<18:30,  1.80it/s, loss=0.23]",
+                     "[train] stopped at iteration 3003", "run: 61%|██ | 3004/5000 [08:37<18:29,  1.80it/s]"]) + "\n"
+    out = subprocess.run(["awk", bars], input=log, capture_output=True, text=True, check=True).stdout.splitlines()
+    assert out == ["[train] start", "run:  2%|   | 20/5000 [00:10<39:00,  2.1it/s, loss=0.3, succ=0.9]",
+                   "[train] resumed", "run: 60%|██ | 3003/5000 [08:36<18:30,  1.80it/s, loss=0.23]",
+                   "[train] stopped at iteration 3003", "run: 61%|██ | 3004/5000 [08:37<18:29,  1.80it/s]"]
+
+
 def test_results_record_package_versions():
     from importlib import metadata
     v = provenance.versions()

@@ -377,6 +377,29 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
         assert {k for k in c0 if c0[k] != c1[k]} == {"name", "seed"}, v
 
 
+def test_paper_size_exports_are_one_run_at_the_papers_configuration():
+    """The paper-size PanoDP exports (`assets/policies/paper5k_it<N>/panodp`) load as PanoDP, record N iterations of
+    the fixed 5 000-iteration schedule at B = 1024, T = 165 with four 64 x 64 cameras, and each later export
+    continues the one before it (so together they are one run, as docs/TRAINING.md reports)."""
+    import json
+    import re as _re
+    from panodp_mjx.policy.controller import ASSETS, load
+    found = sorted((int(m.group(1)), d) for d in os.listdir(ASSETS) if (m := _re.fullmatch(r"paper5k_it(\d+)", d)))
+    assert len(found) >= 2, found
+    before = None
+    for n, d in found:
+        pdir = os.path.join(ASSETS, d, "panodp")
+        meta = json.load(open(os.path.join(pdir, "meta.json")))
+        tc = meta["train_config"]
+        assert load(pdir, variant="panodp").pcfg.variant == "panodp"
+        assert meta.get("total_iterations", meta["iteration"]) == n, d
+        assert (tc["iters"], tc["batch_drones"], tc["horizon"]) == (5000, 1024, 165), d
+        assert (tc["sensor"]["width"], tc["sensor"]["height"], len(tc["sensor"]["cam_yaws_deg"])) == (64, 64, 4), d
+        if before is not None:
+            assert meta["init_policy"] == f"assets/policies/{before}/panodp", d
+        before = d
+
+
 def test_tensorboard_events_beside_the_log(tiny_run, tmp_path):
     """The tiny run's folder holds TensorBoard events with every logged scalar, the learning rate and a panorama."""
     from panodp_mjx.learn import tb_log
