@@ -381,10 +381,9 @@ def test_paper_size_exports_are_one_run_at_the_papers_configuration():
     """The paper-size PanoDP exports (`assets/policies/paper5k_it<N>/panodp`) load as PanoDP, record N iterations of
     the fixed 5 000-iteration schedule at B = 1024, T = 165 with four 64 x 64 cameras, and each later export
     continues the one before it (so together they are one run, as docs/TRAINING.md reports)."""
-    import json
-    import re as _re
+    import re
     from panodp_mjx.policy.controller import ASSETS, load
-    found = sorted((int(m.group(1)), d) for d in os.listdir(ASSETS) if (m := _re.fullmatch(r"paper5k_it(\d+)", d)))
+    found = sorted((int(m.group(1)), d) for d in os.listdir(ASSETS) if (m := re.fullmatch(r"paper5k_it(\d+)", d)))
     assert len(found) >= 2, found
     before = None
     for n, d in found:
@@ -392,7 +391,7 @@ def test_paper_size_exports_are_one_run_at_the_papers_configuration():
         meta = json.load(open(os.path.join(pdir, "meta.json")))
         tc = meta["train_config"]
         assert load(pdir, variant="panodp").pcfg.variant == "panodp"
-        assert meta.get("total_iterations", meta["iteration"]) == n, d
+        assert trainer._policy_iterations(pdir) == n, d
         assert (tc["iters"], tc["batch_drones"], tc["horizon"]) == (5000, 1024, 165), d
         assert (tc["sensor"]["width"], tc["sensor"]["height"], len(tc["sensor"]["cam_yaws_deg"])) == (64, 64, 4), d
         if before is not None:
