@@ -3,6 +3,9 @@
     python bench/compare_runs.py RUN_DIR [RUN_DIR ...] --out curves.png [--windows 1-30,60-90,100-130]
         [--keys loss,succ,col,l_obj,jerk,grad_norm] [--labels a,b,c]
 
+A run trained in segments (each segment's log in its own folder) is one argument, its folders joined by "+", in
+the order of their iterations: `seg1+seg2+seg3`; segments whose iterations overlap are refused.
+
 Prints one Markdown table per window (mean of each key over the logged rows whose iteration lies in the window)
 and writes one PNG with a panel per key (x: iteration). Runs compared at equal iterations, not equal wall time.
 """
@@ -16,12 +19,19 @@ import sys
 import numpy as np
 
 
-def read_rows(run_dir: str) -> list[dict]:
-    """The run's log rows (`trainer.read_log`); a run without any is refused by name."""
+def read_rows(run: str) -> list[dict]:
+    """The run's log rows (`trainer.read_log`); `a+b+c` joins the logs of a run's segments, which must follow one
+    another in iterations. A folder without rows, or segments that overlap, are refused by name."""
     from panodp_mjx.learn import trainer
-    rows = trainer.read_log(run_dir)
-    if not rows:
-        raise SystemExit(f"{run_dir}: no {trainer.LOG_FILE} rows")
+    rows: list[dict] = []
+    for seg in run.split("+"):
+        part = trainer.read_log(seg)
+        if not part:
+            raise SystemExit(f"{seg}: no {trainer.LOG_FILE} rows")
+        if rows and part[0]["iter"] <= rows[-1]["iter"]:
+            raise SystemExit(f"{seg}: its first iteration ({part[0]['iter']}) does not follow the segment before it "
+                             f"(last iteration {rows[-1]['iter']}); segments are joined in iteration order")
+        rows += part
     return rows
 
 

@@ -49,6 +49,15 @@ def test_compare_runs_tables_equal_iteration_windows_and_plots(tmp_path, monkeyp
     import pytest
     with pytest.raises(SystemExit, match="expected LO-HI"):
         compare_runs.parse_windows("10:20")
+    # a run in two segments ("a+c") is one run; its windows span the join; overlapping segments are refused
+    c = tmp_path / "c"
+    c.mkdir()
+    (c / "log.jsonl").write_text("".join(json.dumps({"iter": it, "loss": 1000.0}) + "\n" for it in (65, 70)))
+    assert compare_runs.main([f"{tmp_path / 'a'}+{c}", "--windows", "60-70", "--keys", "loss",
+                              "--labels", "joined", "--out", str(out)]) == 0
+    assert "| joined | 686.667 |" in capsys.readouterr().out  # (60 + 1000 + 1000) / 3
+    with pytest.raises(SystemExit, match="does not follow"):
+        compare_runs.read_rows(f"{c}+{tmp_path / 'a'}")
     sys.modules.pop("compare_runs", None)
 
 

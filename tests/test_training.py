@@ -399,6 +399,33 @@ def test_paper_size_exports_are_one_run_at_the_papers_configuration():
         before = d
 
 
+def test_paper_size_dpd_export_differs_from_panodp_only_in_its_variant_and_camera():
+    """The paper-size DPD-dagger export (`assets/policies/paper5k_dpd_it<N>/dpd`) loads as DPD, records N iterations
+    of the same fixed 5 000-iteration schedule, and its training config is the paper-size PanoDP export's but for
+    the run name, the variant and the one forward 79 deg 64 x 48 camera (the paper's only differences)."""
+    import re
+    from panodp_mjx.policy.controller import ASSETS, load
+
+    def flat(d, pre=""):
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{pre}{k}.") if isinstance(v, dict) else {pre + k: v})
+        return out
+    found = [(int(m.group(1)), d) for d in os.listdir(ASSETS) if (m := re.fullmatch(r"paper5k_dpd_it(\d+)", d))]
+    assert len(found) == 1, found
+    n, d = found[0]
+    ddir = os.path.join(ASSETS, d, "dpd")
+    assert load(ddir, variant="dpd").pcfg.variant == "dpd" and trainer._policy_iterations(ddir) == n
+    pano = max((int(m.group(1)), x) for x in os.listdir(ASSETS) if (m := re.fullmatch(r"paper5k_it(\d+)", x)))[1]
+    tp, td = (flat(json.load(open(os.path.join(ASSETS, *p, "meta.json")))["train_config"])
+              for p in ((pano, "panodp"), (d, "dpd")))
+    assert {k for k in tp.keys() | td.keys() if tp.get(k) != td.get(k)} == {
+        "name", "variant", "sensor.cam_yaws_deg", "sensor.fov_deg", "sensor.height"}
+    assert (td["iters"], td["batch_drones"], td["horizon"]) == (5000, 1024, 165)
+    assert (td["sensor.cam_yaws_deg"], td["sensor.fov_deg"], td["sensor.width"], td["sensor.height"]) == (
+        [0.0], 79.0, 64, 48)
+
+
 def test_tensorboard_events_beside_the_log(tiny_run, tmp_path):
     """The tiny run's folder holds TensorBoard events with every logged scalar, the learning rate and a panorama."""
     from panodp_mjx.learn import tb_log

@@ -1,14 +1,19 @@
 """Per-map paired differences at circle-swap N = 512 (protocol paper, seeds 0-2): the paper-size PanoDP at 3 604
-iterations (stress_n512/) minus the shipped reduced PanoDP (eval/results/stress_paper_cpu/), the numbers of
-docs/RESULTS.md ("The paper-size policy at N = 512"). Run from the repository root:
+iterations (stress_n512/) and at 5 000 (stress_n512_it5000/) minus the shipped reduced PanoDP
+(eval/results/stress_paper_cpu/), and 5 000 minus 3 604: the numbers of docs/RESULTS.md ("The paper-size policy at
+N = 512"). Run from the repository root:
     .venv/bin/python eval/results/paper5k/paired.py
 Differences in percentage points (speed in m/s); mean ± standard error over the three maps; then the first
 violations by what they hit, summed over the maps."""
 import json, numpy as np
-a = json.load(open("eval/results/stress_paper_cpu/runs/panodp__N512_rho1_vrand.json"))["maps"]
-b = json.load(open("eval/results/paper5k/stress_n512/runs/panodp__N512_rho1_vrand.json"))["maps"]
-for k in ("sr", "arrival", "speed"):
-    d = np.array([y[k] - x[k] for x, y in zip(a, b)]) * (100 if k != "speed" else 1)
-    print(k, np.round(d, 2), f"mean {d.mean():+.2f} ± {d.std(ddof=1) / np.sqrt(len(d)):.2f} (s.e.)")
-for n, m in (("shipped", a), ("it3604", b)):
-    print(n, [sum(r[f"n_first_{w}"] for r in m) for w in ("drone", "obstacle", "floor")])
+cell = "runs/panodp__N512_rho1_vrand.json"
+runs = {"shipped": json.load(open(f"eval/results/stress_paper_cpu/{cell}"))["maps"],
+        "it3604": json.load(open(f"eval/results/paper5k/stress_n512/{cell}"))["maps"],
+        "it5000": json.load(open(f"eval/results/paper5k/stress_n512_it5000/{cell}"))["maps"]}
+for hi, lo in (("it3604", "shipped"), ("it5000", "shipped"), ("it5000", "it3604")):
+    print(f"{hi} - {lo}")
+    for k in ("sr", "arrival", "speed"):
+        d = np.array([y[k] - x[k] for x, y in zip(runs[lo], runs[hi])]) * (100 if k != "speed" else 1)
+        print(" ", k, np.round(d, 2), f"mean {d.mean():+.2f} ± {d.std(ddof=1) / np.sqrt(len(d)):.2f} (s.e.)")
+for n, m in runs.items():
+    print(n, "first violations drone / obstacle / floor", [sum(r[f"n_first_{w}"] for r in m) for w in ("drone", "obstacle", "floor")])
