@@ -377,13 +377,19 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
         assert {k for k in c0 if c0[k] != c1[k]} == {"name", "seed"}, v
 
 
+def _paper_size_exports(prefix: str) -> list[tuple[int, str]]:
+    """(iterations, folder) of the shipped exports named `<prefix><iterations>`, in iteration order."""
+    import re
+    from panodp_mjx.policy.controller import ASSETS
+    return sorted((int(m.group(1)), d) for d in os.listdir(ASSETS) if (m := re.fullmatch(prefix + r"(\d+)", d)))
+
+
 def test_paper_size_exports_are_one_run_at_the_papers_configuration():
     """The paper-size PanoDP exports (`assets/policies/paper5k_it<N>/panodp`) load as PanoDP, record N iterations of
     the fixed 5 000-iteration schedule at B = 1024, T = 165 with four 64 x 64 cameras, and each later export
     continues the one before it (so together they are one run, as docs/TRAINING.md reports)."""
-    import re
     from panodp_mjx.policy.controller import ASSETS, load
-    found = sorted((int(m.group(1)), d) for d in os.listdir(ASSETS) if (m := re.fullmatch(r"paper5k_it(\d+)", d)))
+    found = _paper_size_exports("paper5k_it")
     assert len(found) >= 2, found
     before = None
     for n, d in found:
@@ -403,27 +409,20 @@ def test_paper_size_dpd_export_differs_from_panodp_only_in_its_variant_and_camer
     """The paper-size DPD-dagger export (`assets/policies/paper5k_dpd_it<N>/dpd`) loads as DPD, records N iterations
     of the same fixed 5 000-iteration schedule, and its training config is the paper-size PanoDP export's but for
     the run name, the variant and the one forward 79 deg 64 x 48 camera (the paper's only differences)."""
-    import re
     from panodp_mjx.policy.controller import ASSETS, load
-
-    def flat(d, pre=""):
-        out = {}
-        for k, v in d.items():
-            out.update(flat(v, f"{pre}{k}.") if isinstance(v, dict) else {pre + k: v})
-        return out
-    found = [(int(m.group(1)), d) for d in os.listdir(ASSETS) if (m := re.fullmatch(r"paper5k_dpd_it(\d+)", d))]
+    found = _paper_size_exports("paper5k_dpd_it")
     assert len(found) == 1, found
     n, d = found[0]
     ddir = os.path.join(ASSETS, d, "dpd")
     assert load(ddir, variant="dpd").pcfg.variant == "dpd" and trainer._policy_iterations(ddir) == n
-    pano = max((int(m.group(1)), x) for x in os.listdir(ASSETS) if (m := re.fullmatch(r"paper5k_it(\d+)", x)))[1]
-    tp, td = (flat(json.load(open(os.path.join(ASSETS, *p, "meta.json")))["train_config"])
+    pano = _paper_size_exports("paper5k_it")[-1][1]
+    tp, td = (json.load(open(os.path.join(ASSETS, *p, "meta.json")))["train_config"]
               for p in ((pano, "panodp"), (d, "dpd")))
-    assert {k for k in tp.keys() | td.keys() if tp.get(k) != td.get(k)} == {
-        "name", "variant", "sensor.cam_yaws_deg", "sensor.fov_deg", "sensor.height"}
+    sp, sd = tp.pop("sensor"), td.pop("sensor")
+    assert {k for k in tp.keys() | td.keys() if tp.get(k) != td.get(k)} == {"name", "variant"}
+    assert {k for k in sp.keys() | sd.keys() if sp.get(k) != sd.get(k)} == {"cam_yaws_deg", "fov_deg", "height"}
     assert (td["iters"], td["batch_drones"], td["horizon"]) == (5000, 1024, 165)
-    assert (td["sensor.cam_yaws_deg"], td["sensor.fov_deg"], td["sensor.width"], td["sensor.height"]) == (
-        [0.0], 79.0, 64, 48)
+    assert (sd["cam_yaws_deg"], sd["fov_deg"], sd["width"], sd["height"]) == ([0.0], 79.0, 64, 48)
 
 
 def test_tensorboard_events_beside_the_log(tiny_run, tmp_path):
