@@ -67,7 +67,8 @@ def main(argv=None) -> int:
     for lo, hi in parse_windows(a.windows):
         print(f"\niterations {lo}-{hi}\n\n| run | " + " | ".join(keys) + " |\n| --- |" + " ---: |" * len(keys))
         for lab, rows in logs.items():
-            print(f"| {lab} | " + " | ".join(f"{window_mean(rows, lo, hi, k):.3f}" for k in keys) + " |")
+            means = (window_mean(rows, lo, hi, k) for k in keys)  # no logged row in the window: "–"
+            print(f"| {lab} | " + " | ".join(f"{v:.3f}" if v == v else "–" for v in means) + " |")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -105,12 +105,15 @@ task_stress() {
 # occlusion: the paper-sized camera-failure / veer study (panodp_mjx/studies/occlusion.py: SEEDS x DRONES, default 10 x 1024,
 # T = 165), one process per method on one GPU, resumable (run files present are skipped), results -> $OUT/occlusion.
 #   T=480 METHODS=panodp,dpd,orca,dcbf,hilcbf,goal GPU_POLICIES=1 bash bench/gpu.sh occlusion
-# GPU_POLICIES=1 uses the policies the `train` task left on this warm machine (else the shipped ones).
+# GPU_POLICIES=1 uses the policies the `train` task left on this warm machine (else the shipped ones);
+# PANODP_CKPT / DPD_CKPT name other policy folders (--panodp-checkpoint / --dpd-checkpoint), MODES=multi runs only
+# the paper's multi-drone mode (default: multi and single).
 task_occlusion() {
   local M=${METHODS:-panodp,dpd,orca,dcbf,hilcbf,goal} study t0 m
   mkdir -p $O/occlusion
   cp -r eval/results/occlusion/. $O/occlusion/ 2>/dev/null
-  study="--seeds ${SEEDS:-10} --drones ${DRONES:-1024} --horizon 165 --out $O/occlusion --quiet"
+  study="--seeds ${SEEDS:-10} --drones ${DRONES:-1024} --horizon 165 --out $O/occlusion --quiet ${MODES:+--modes $MODES}"
+  study="$study ${PANODP_CKPT:+--panodp-checkpoint $PANODP_CKPT} ${DPD_CKPT:+--dpd-checkpoint $DPD_CKPT}"
   t0=$(date +%s)
   for m in $(echo $M | tr ',' ' '); do
     timeout -s INT ${T:-480} python3 -m panodp_mjx.cli bench occlusion --methods $m $study > $O/occlusion_$m.log 2>&1 &

@@ -56,6 +56,10 @@ def test_compare_runs_tables_equal_iteration_windows_and_plots(tmp_path, monkeyp
     assert compare_runs.main([f"{tmp_path / 'a'}+{c}", "--windows", "60-70", "--keys", "loss",
                               "--labels", "joined", "--out", str(out)]) == 0
     assert "| joined | 686.667 |" in capsys.readouterr().out  # (60 + 1000 + 1000) / 3
+    # a run with no logged row in a window gets "–" there, not nan
+    assert compare_runs.main([str(tmp_path / "a"), str(c), "--windows", "10-20", "--keys", "loss",
+                              "--out", str(out)]) == 0
+    assert "| c | – |" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="does not follow"):
         compare_runs.read_rows(f"{c}+{tmp_path / 'a'}")
     sys.modules.pop("compare_runs", None)

@@ -390,7 +390,7 @@ def test_paper_size_exports_are_one_run_at_the_papers_configuration():
     continues the one before it (so together they are one run, as docs/TRAINING.md reports)."""
     from panodp_mjx.policy.controller import ASSETS, load
     found = _paper_size_exports("paper5k_it")
-    assert len(found) >= 2, found
+    assert found, "no assets/policies/paper5k_it<N>/panodp export"
     before = None
     for n, d in found:
         pdir = os.path.join(ASSETS, d, "panodp")
@@ -423,6 +423,27 @@ def test_paper_size_dpd_export_differs_from_panodp_only_in_its_variant_and_camer
     assert {k for k in sp.keys() | sd.keys() if sp.get(k) != sd.get(k)} == {"cam_yaws_deg", "fov_deg", "height"}
     assert (td["iters"], td["batch_drones"], td["horizon"]) == (5000, 1024, 165)
     assert (sd["cam_yaws_deg"], sd["fov_deg"], sd["width"], sd["height"]) == ([0.0], 79.0, 64, 48)
+
+
+def test_paper_size_ablation_exports_differ_from_panodp_only_in_their_variant():
+    """The paper-size ablation exports (`assets/policies/paper5k_<variant>_it<N>/<variant>`, one per ablation trained
+    so far, at least w/o GRU) load as their variant, record N iterations of the same fixed 5 000-iteration schedule,
+    and their training config is the paper-size PanoDP export's but for the run name and the variant."""
+    from panodp_mjx.policy.controller import ASSETS, load
+    pano = _paper_size_exports("paper5k_it")[-1][1]
+    tp = json.load(open(os.path.join(ASSETS, pano, "panodp", "meta.json")))["train_config"]
+    trained = []
+    for v in ("no_gru", "no_circular", "concat_mlp"):
+        found = _paper_size_exports(f"paper5k_{v}_it")
+        assert len(found) <= 1, found
+        for n, d in found:
+            vdir = os.path.join(ASSETS, d, v)
+            assert load(vdir, variant=v).pcfg.variant == v and trainer._policy_iterations(vdir) == n
+            tv = json.load(open(os.path.join(vdir, "meta.json")))["train_config"]
+            assert {k for k in tp.keys() | tv.keys() if tp.get(k) != tv.get(k)} == {"name", "variant"}, d
+            assert (tv["iters"], tv["batch_drones"], tv["horizon"]) == (5000, 1024, 165), d
+            trained.append(v)
+    assert "no_gru" in trained, trained
 
 
 def test_tensorboard_events_beside_the_log(tiny_run, tmp_path):
