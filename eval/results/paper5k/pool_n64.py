@@ -4,7 +4,7 @@ default-policy check of docs/TRAINING.md ("Which pair is the default, on twelve 
     .venv/bin/python eval/results/paper5k/pool_n64.py
 std: over maps (population, as `panodp eval`); paired: paper size minus reduced on the same map, mean and standard
 error, and the maps where the first policy is better / worse; then PanoDP minus DPD-dagger within each pair, and the
-paper-size w/o GRU at 1 040 iterations (an unequal budget) minus each PanoDP. The rule (from the training issue): the paper-size
+paper-size w/o GRU at 1 040 iterations (an unequal budget) minus each PanoDP. The rule (docs/TRAINING.md): the paper-size
 pair becomes the default if each of its policies is at least as good as its reduced counterpart, i.e. a paired mean
 SR difference >= 0."""
 import glob, json, numpy as np
@@ -27,14 +27,14 @@ for r, name in RUNS:
                     else "–" for w in ("drone", "obstacle", "floor"))
     print(f"| {name} | 12 | {sr(r).mean():.1f} ± {sr(r).std():.1f} | {f('cr'):.3f} | {100 * f('arrival'):.1f} | {f('speed'):.2f} | {fv} |")
 print()
-ok = True
-for hi, lo in (("panodp_it5000", "panodp_shipped"), ("dpd_it5000", "dpd_shipped"), ("panodp_it5000", "dpd_it5000"),
-               ("panodp_shipped", "dpd_shipped"), ("no_gru_it1040", "panodp_it5000"), ("no_gru_it1040", "panodp_shipped")):
+RULE = (("panodp_it5000", "panodp_shipped"), ("dpd_it5000", "dpd_shipped"))  # each paper-size policy vs its reduced one
+OTHER = (("panodp_it5000", "dpd_it5000"), ("panodp_shipped", "dpd_shipped"), ("no_gru_it1040", "panodp_it5000"),
+         ("no_gru_it1040", "panodp_shipped"))
+for hi, lo in RULE + OTHER:
     d = sr(hi) - sr(lo)
-    if lo.endswith("shipped") and hi.endswith("5000"):
-        ok &= d.mean() >= 0
     print(f"{hi} - {lo}, SR: {d.mean():+.1f} ± {d.std(ddof=1) / np.sqrt(len(d)):.1f} pp (s.e.), better / worse on "
           f"{(d > 0).sum()} / {(d < 0).sum()} maps; per map " + " ".join(f"{x:+.1f}" for x in d))
 for r, _ in RUNS:
     print(f"{r} SR per map (%): " + " / ".join(f"{x:.1f}" for x in sr(r)))
-print("paper-size pair at least as good as the reduced pair on both policies:", bool(ok))
+print("paper-size pair at least as good as the reduced pair on both policies:",
+      all((sr(hi) - sr(lo)).mean() >= 0 for hi, lo in RULE))
