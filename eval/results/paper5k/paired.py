@@ -1,16 +1,20 @@
 """Per-map paired differences at circle-swap N = 512 (protocol paper, seeds 0-2): the paper-size PanoDP at 3 604
 iterations (stress_n512/) and at 5 000 (stress_n512_it5000/) minus the shipped reduced PanoDP
-(eval/results/stress_paper_cpu/), and 5 000 minus 3 604: the numbers of docs/RESULTS.md ("The paper-size policy at
-N = 512"). Run from the repository root:
+(eval/results/stress_paper_cpu/), and 5 000 minus 3 604; then the paper-size DPD† at 5 000 iterations
+(stress_n512_dpd5000/) minus the shipped reduced DPD†, and the paper-size PanoDP minus the paper-size DPD† (both at
+5 000): the numbers of docs/RESULTS.md ("The paper-size policy at N = 512"). Run from the repository root:
     .venv/bin/python eval/results/paper5k/paired.py
 Differences in percentage points (speed in m/s); mean ± standard error over the three maps; then the first
 violations by what they hit, summed over the maps."""
 import json, numpy as np
-cell = "runs/panodp__N512_rho1_vrand.json"
-runs = {"shipped": json.load(open(f"eval/results/stress_paper_cpu/{cell}"))["maps"],
-        "it3604": json.load(open(f"eval/results/paper5k/stress_n512/{cell}"))["maps"],
-        "it5000": json.load(open(f"eval/results/paper5k/stress_n512_it5000/{cell}"))["maps"]}
-for hi, lo in (("it3604", "shipped"), ("it5000", "shipped"), ("it5000", "it3604")):
+cell = "runs/{}__N512_rho1_vrand.json"
+runs = {"shipped": json.load(open("eval/results/stress_paper_cpu/" + cell.format("panodp")))["maps"],
+        "it3604": json.load(open("eval/results/paper5k/stress_n512/" + cell.format("panodp")))["maps"],
+        "it5000": json.load(open("eval/results/paper5k/stress_n512_it5000/" + cell.format("panodp")))["maps"],
+        "dpd_shipped": json.load(open("eval/results/stress_paper_cpu/" + cell.format("dpd")))["maps"],
+        "dpd_it5000": json.load(open("eval/results/paper5k/stress_n512_dpd5000/" + cell.format("dpd")))["maps"]}
+for hi, lo in (("it3604", "shipped"), ("it5000", "shipped"), ("it5000", "it3604"),
+               ("dpd_it5000", "dpd_shipped"), ("it5000", "dpd_it5000")):
     print(f"{hi} - {lo}")
     for k in ("sr", "arrival", "speed"):
         d = np.array([y[k] - x[k] for x, y in zip(runs[lo], runs[hi])]) * (100 if k != "speed" else 1)
