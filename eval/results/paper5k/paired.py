@@ -7,12 +7,11 @@ iterations (stress_n512/) and at 5 000 (stress_n512_it5000/) minus the shipped r
 Differences in percentage points (speed in m/s); mean ± standard error over the three maps; then the first
 violations by what they hit, summed over the maps."""
 import json, numpy as np
-cell = "runs/{}__N512_rho1_vrand.json"
-runs = {"shipped": json.load(open("eval/results/stress_paper_cpu/" + cell.format("panodp")))["maps"],
-        "it3604": json.load(open("eval/results/paper5k/stress_n512/" + cell.format("panodp")))["maps"],
-        "it5000": json.load(open("eval/results/paper5k/stress_n512_it5000/" + cell.format("panodp")))["maps"],
-        "dpd_shipped": json.load(open("eval/results/stress_paper_cpu/" + cell.format("dpd")))["maps"],
-        "dpd_it5000": json.load(open("eval/results/paper5k/stress_n512_dpd5000/" + cell.format("dpd")))["maps"]}
+R = "eval/results"
+load = lambda folder, method: json.load(open(f"{R}/{folder}/runs/{method}__N512_rho1_vrand.json"))["maps"]
+runs = {"shipped": load("stress_paper_cpu", "panodp"), "it3604": load("paper5k/stress_n512", "panodp"),
+        "it5000": load("paper5k/stress_n512_it5000", "panodp"), "dpd_shipped": load("stress_paper_cpu", "dpd"),
+        "dpd_it5000": load("paper5k/stress_n512_dpd5000", "dpd")}
 for hi, lo in (("it3604", "shipped"), ("it5000", "shipped"), ("it5000", "it3604"),
                ("dpd_it5000", "dpd_shipped"), ("it5000", "dpd_it5000")):
     print(f"{hi} - {lo}")
