@@ -3,9 +3,10 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# The shipped PanoDP policy if present (with 32-px cameras so N = 64 fits in ~3 min on two CPU cores; the stitched
-# panorama and policy input keep their size), else the goal-seeking reference controller.
-DEMO_ARGS ?= $(shell test -f assets/policies/panodp/meta.json && echo "--controller panodp --camera-width 32" \
+# The default PanoDP policy (panodp_mjx/resources.py DEFAULT_POLICIES) if present, with the cameras it was trained
+# with (four 64 x 64: N = 64 in ~1.5 min on two CPU cores; `--camera-width 32` is faster and worse, README), else the
+# goal-seeking reference controller.
+DEMO_ARGS ?= $(shell test -f assets/policies/paper5k_it1179/panodp/meta.json && echo "--controller panodp" \
 	|| echo "--controller goal")
 
 .PHONY: demo test test-slow install clean-venv

@@ -525,7 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("export", help="write an exported policy as an ONNX graph (needs panodp-mjx[export])")
     s.add_argument("--checkpoint", required=True, help="exported policy directory, e.g. RUN/policy or "
-                   "assets/policies/panodp")
+                   "assets/policies/paper5k_it1179/panodp")
     s.add_argument("--out", required=True, help="output .onnx file")
     s.set_defaults(fn=cmd_export)
     return p

@@ -13,8 +13,8 @@ import importlib.resources
 import os
 
 # The learned controllers: the registered controllers (controllers.base.CONTROLLER_NAMES) that run an exported
-# policy, shipped under assets/policies/<name> and replaceable with --checkpoint; the studies' learned rows (their
-# configs' `<name>_checkpoint` fields). The one list of them.
+# policy, shipped under assets/policies/ (DEFAULT_POLICIES) and replaceable with --checkpoint; the studies' learned
+# rows (their configs' `<name>_checkpoint` fields). The one list of them.
 LEARNED_CONTROLLERS = ("panodp", "dpd")
 # The Table I ablations (docs/TRAINING.md), also controllers that run an exported policy (--checkpoint applies),
 # shipped from the reduced Table I's runs under assets/policies/table1_1050/<name> (beside that table's PanoDP and
@@ -22,8 +22,12 @@ LEARNED_CONTROLLERS = ("panodp", "dpd")
 ABLATION_CONTROLLERS = ("no_gru", "no_circular", "concat_mlp")
 # Every controller that runs an exported policy.
 POLICY_CONTROLLERS = LEARNED_CONTROLLERS + ABLATION_CONTROLLERS
+# The default policies of the learned controllers, relative to assets/policies/: the paper-size pair, each at the
+# iteration picked on development maps (docs/TRAINING.md, "Which iteration, chosen on development maps"). The
+# reduced pair that was the default before (1 050 CPU iterations each) is shipped under cpu_1050/<name>.
+DEFAULT_POLICIES = {"panodp": "paper5k_it1179/panodp", "dpd": "paper5k_dpd_it5000/dpd"}
 # controller -> its shipped policy folder, relative to assets/policies/
-SHIPPED_POLICIES = {**{n: n for n in LEARNED_CONTROLLERS}, **{n: f"table1_1050/{n}" for n in ABLATION_CONTROLLERS}}
+SHIPPED_POLICIES = {**DEFAULT_POLICIES, **{n: f"table1_1050/{n}" for n in ABLATION_CONTROLLERS}}
 
 # name -> its folder in the checkout, relative to the repository root (the package's parent folder).
 CHECKOUT_DIRS = {"assets": ("assets",), "configs": ("train", "configs")}

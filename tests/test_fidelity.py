@@ -150,8 +150,9 @@ def test_zero_fill_no_wraparound_for_dpd_pano_strides():
 
 
 def test_shipped_dpd_export_keeps_its_layout():
-    ctrl = policy_controller.load(policy_controller.shipped_policy_dir("dpd"))
-    assert ctrl.pcfg.conv_kernels == ((2, 2), (3, 3), (3, 3)) and ctrl.pcfg.image_input == "forward"
+    for path in (policy_controller.shipped_policy_dir("dpd"), os.path.join(policy_controller.ASSETS, "cpu_1050", "dpd")):
+        ctrl = policy_controller.load(path)
+        assert ctrl.pcfg.conv_kernels == ((2, 2), (3, 3), (3, 3)) and ctrl.pcfg.image_input == "forward", path
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -158,7 +158,7 @@ def test_the_learned_controllers_are_one_list_of_registered_controllers_with_shi
     assert set(learned) <= set(base.CONTROLLER_NAMES) and jsonio.LEARNED_METHODS is learned
     policies = resources.POLICY_CONTROLLERS  # the learned rows and the Table I ablations
     assert policies[:len(learned)] == learned and set(policies) <= set(base.CONTROLLER_NAMES)
-    assert set(resources.SHIPPED_POLICIES) == set(policies)
+    assert set(resources.SHIPPED_POLICIES) == set(policies) and tuple(resources.DEFAULT_POLICIES) == learned
     base._load_all()
     assert all(name in base._REGISTRY for name in policies)
     assert all(os.path.isfile(os.path.join(resources.shipped_policy_dir(n), "params.msgpack")) for n in policies)

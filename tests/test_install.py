@@ -146,7 +146,8 @@ def test_package_data_resolves_in_the_checkout():
     from panodp_mjx import resources
     from panodp_mjx.policy import controller as policy_controller
     from panodp_mjx.learn import trainer
-    assert os.path.isfile(os.path.join(resources.assets_dir(), "policies", "panodp", "params.msgpack"))
+    assert os.path.isfile(os.path.join(resources.assets_dir(), "policies", *resources.DEFAULT_POLICIES["panodp"].split("/"),
+                                       "params.msgpack"))
     assert os.path.isfile(os.path.join(resources.assets_dir(), "quadrotor.xml"))
     assert os.path.isfile(os.path.join(resources.config_dir(), "tiny.yaml"))
     assert policy_controller.ASSETS == os.path.join(resources.assets_dir(), "policies")
@@ -191,7 +192,10 @@ def installed_wheel(tmp_path_factory):
 def test_wheel_holds_only_the_package_and_its_data(installed_wheel):
     names = zipfile.ZipFile(installed_wheel[0]).namelist()
     assert {n.split("/")[0] for n in names} == {"panodp_mjx", "panodp_mjx-0.1.0.dist-info"}
-    for need in ("panodp_mjx/assets/policies/panodp/params.msgpack", "panodp_mjx/assets/policies/dpd/meta.json",
+    from panodp_mjx import resources
+    shipped = [f"panodp_mjx/assets/policies/{d}/{f}" for d in resources.SHIPPED_POLICIES.values()
+               for f in ("params.msgpack", "meta.json")]
+    for need in (*shipped, "panodp_mjx/assets/policies/cpu_1050/panodp/params.msgpack",
                  "panodp_mjx/assets/quadrotor.xml", "panodp_mjx/configs/tiny.yaml", "panodp_mjx/configs/panodp.yaml",
                  "panodp_mjx/studies/stress.py", "panodp_mjx/learn/trainer.py",
                  "panodp_mjx/sim/env.py", "panodp_mjx/policy/network.py", "panodp_mjx/learn/training.py"):
@@ -231,3 +235,9 @@ def test_installed_wheel_trains_a_named_config_outside_the_checkout(installed_wh
     run = tmp_path / "run"
     assert (run / "policy" / "meta.json").is_file() and (run / "config.yaml").is_file()
     assert len((run / "log.jsonl").read_text().splitlines()) == 1
+
+
+def test_make_demo_runs_the_default_policy():
+    from panodp_mjx import resources
+    make = open(os.path.join(ROOT, "Makefile")).read()
+    assert f"test -f assets/policies/{resources.DEFAULT_POLICIES['panodp']}/meta.json" in make

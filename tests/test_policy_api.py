@@ -106,7 +106,7 @@ def test_readme_example_runs(tmp_path, monkeypatch):
     pano_m[:, 0:48] = 3.0
     np.savez(tmp_path / "depth.npz", panorama=pano_m)
     monkeypatch.chdir(tmp_path)
-    code = code.replace('"assets/policies/panodp"', repr(shipped_policy_dir("panodp")))
+    code = code.replace('"assets/policies/paper5k_it1179/panodp"', repr(shipped_policy_dir("panodp")))
     namespace = {}
     exec(compile(code, "README.md", "exec"), namespace)
     action, carry = namespace["action"], namespace["carry"]

@@ -31,7 +31,7 @@ def test_resume_without_a_checkpoint_is_an_error(tmp_path):
 
 @pytest.mark.parametrize("argv, message", [
     (["--overwrite"], "--overwrite applies to a new run"),
-    (["--init", "assets/policies/panodp"], "--init applies to a new run"),
+    (["--init", "assets/policies/cpu_1050/panodp"], "--init applies to a new run"),
     (["--out", "elsewhere"], "a resumed run stays in its folder"),
 ])
 def test_resume_refuses_new_run_options(tmp_path, argv, message):

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -10,6 +11,7 @@ import jax
 import numpy as np
 import pytest
 
+from panodp_mjx import resources
 from panodp_mjx.learn import training
 from panodp_mjx.policy import checkpoint, network as policy
 from panodp_mjx.errors import ConfigError, FileFormatError, RunDirError
@@ -214,7 +216,7 @@ def test_warm_start_from_exported_policy(tiny_run, tmp_path):
                for x, y in zip(jax.tree_util.tree_leaves(src), jax.tree_util.tree_leaves(fresh)))
     with pytest.raises(ConfigError, match="does not match"):  # the shipped DPD policy is another variant
         trainer.run(tc, str(tmp_path / "bad"), iters=0, progress=False, trainer=tr,
-                    init_policy=os.path.join(os.path.dirname(os.path.dirname(__file__)), "assets", "policies", "dpd"))
+                    init_policy=resources.shipped_policy_dir("dpd"))
 
 
 def test_summary_row_is_the_tail_mean_of_the_log(tiny_run):
@@ -334,22 +336,29 @@ def test_non_finite_step_is_skipped_and_counted(tiny_run):
 
 
 def test_shipped_policy_pairs_load_and_have_equal_budgets():
-    """Both shipped pairs (default CPU pair, H100 pair) load as controllers, and within a pair the two variants had
-    the same training budget and schedule; so do the reduced Table I's five exports."""
+    """The default pair (the paper-size runs at their picked iterations) and the reduced pair (`cpu_1050/`, the
+    default before) load as controllers; within the reduced pair the two variants had the same training budget and
+    schedule, the default pair the same schedule and batch (iterations picked per policy); so do the reduced Table
+    I's five exports."""
     import json
+    from panodp_mjx import resources
     from panodp_mjx.controllers import make
     from panodp_mjx.policy.controller import ASSETS
-    for pair in ("", "h100_524"):
+    budget = lambda m: (m.get("total_iterations", m["iteration"]), m["train_config"]["iters"],
+                        m["train_config"]["batch_drones"], m["train_config"]["horizon"])
+    for pair in ({v: os.path.join("cpu_1050", v) for v in resources.LEARNED_CONTROLLERS}, resources.DEFAULT_POLICIES):
         metas = {}
-        for v in ("panodp", "dpd"):
-            d = os.path.join(ASSETS, pair, v)
+        for v, rel in pair.items():
+            d = os.path.join(ASSETS, *rel.split("/"))
             metas[v] = json.load(open(os.path.join(d, "meta.json")))
             assert metas[v]["variant"] == v
             assert make(v, checkpoint=d).name == v
-        budget = lambda m: (m.get("total_iterations", m["iteration"]), m["train_config"]["iters"],
-                            m["train_config"]["batch_drones"], m["train_config"]["horizon"])
-        assert budget(metas["panodp"]) == budget(metas["dpd"]), pair
-    assert budget(metas["panodp"])[0] == 524
+        if pair is resources.DEFAULT_POLICIES:
+            assert budget(metas["panodp"])[1:] == budget(metas["dpd"])[1:] == (5000, 1024, 165)
+        else:
+            assert budget(metas["panodp"]) == budget(metas["dpd"]) == (1050, 20000, 32, 64)
+    assert make("panodp").name == "panodp" and resources.shipped_policy_dir("panodp").endswith(
+        os.path.join("paper5k_it1179", "panodp"))
     # the reduced Table I's five exports (the ablation controllers' shipped policies among them): each loads as its
     # own variant, and all five had the same budget and schedule (1 050 iterations of a 1 050-iteration cosine)
     from panodp_mjx import resources
@@ -400,9 +409,10 @@ def test_paper_size_exports_are_one_run_at_the_papers_configuration():
         assert trainer._policy_iterations(pdir) == n, d
         assert (tc["iters"], tc["batch_drones"], tc["horizon"]) == (5000, 1024, 165), d
         assert (tc["sensor"]["width"], tc["sensor"]["height"], len(tc["sensor"]["cam_yaws_deg"])) == (64, 64, 4), d
-        if before is not None:
-            assert meta["init_policy"] == f"assets/policies/{before}/panodp", d
-        before = d
+        if before is not None:  # it continues an export of the same run at or after the one before it in the tree
+            m = re.fullmatch(r"assets/policies/paper5k_it(\d+)/panodp", meta["init_policy"])
+            assert m and before <= int(m.group(1)) < n, d
+        before = n
 
 
 def test_paper_size_dpd_export_differs_from_panodp_only_in_its_variant_and_camera():

@@ -233,7 +233,7 @@ def run(tc: training.TrainConfig, run_dir: str, iters: int | None = None, minute
     newest readable checkpoint in run_dir is restored (same step count, optimizer state and RNG), the log is cut
     back to that step and appended. A new run refuses a folder holding another run unless `overwrite`, which
     moves it aside (prepare_run_dir). `trainer` reuses an already compiled Trainer of `tc`.
-    `init_policy` (an exported policy directory, e.g. assets/policies/panodp) warm-starts a new run from those
+    `init_policy` (an exported policy directory, e.g. assets/policies/cpu_1050/panodp) warm-starts a new run from those
     weights with a fresh optimizer; its variant and policy config must match `tc`'s (ConfigError otherwise).
     With `continue_schedule` the new run starts at the policy's total iterations on `tc`'s schedule (iteration
     numbers, learning rate and worlds continue; Adam's moments start from zero): how a run goes on from its export

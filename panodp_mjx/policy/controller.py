@@ -17,7 +17,7 @@ from panodp_mjx.controllers.base import Observation, register
 from panodp_mjx.errors import ConfigError, FileFormatError
 
 ASSETS = os.path.join(resources.assets_dir(), "policies")  # installed package data, or the checkout's assets/
-shipped_policy_dir = resources.shipped_policy_dir  # assets/policies/<variant>
+shipped_policy_dir = resources.shipped_policy_dir  # assets/policies/<resources.SHIPPED_POLICIES[variant]>
 policy_dir = resources.policy_dir  # checkpoint if given, else the shipped policy
 
 

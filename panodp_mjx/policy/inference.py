@@ -151,7 +151,7 @@ def load_policy(directory: str) -> Policy:
     """Loads an exported policy directory (params.msgpack + meta.json, e.g. a training run's `policy/`).
 
     Args:
-      directory: the policy directory, e.g. assets/policies/panodp or RUN/policy.
+      directory: the policy directory, e.g. assets/policies/paper5k_it1179/panodp or RUN/policy.
     Raises:
       ConfigError: not a policy directory (naming what is missing; a run directory is pointed to its policy/),
         or weights that do not fit the config in meta.json.

@@ -603,5 +603,5 @@ def run(cfg: OcclusionConfig) -> int:
                         tables_only=cfg.tables_only, modes=cfg.mode_names)
     if not summary["results"]:
         print("occlusion study: nothing ran (no available method; see the messages above). A trained policy is "
-              "expected under assets/policies/<variant>/ or via --panodp-checkpoint.")
+              "expected at resources.shipped_policy_dir(variant) or via --panodp-checkpoint.")
     return 0

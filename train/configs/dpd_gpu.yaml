@@ -1,6 +1,6 @@
 # The one-GPU run of the shipped dpd policy (docs/TRAINING.md): the paper configuration (dpd.yaml: B = 1024,
 # T = 165, gamma_g = 0.4, AdamW 1e-3 cosine) with the cosine schedule over the iterations that one device-tool call
-# affords, warm-started from the CPU-trained policy (`--init assets/policies/dpd`; bash bench/gpu.sh train).
+# affords, warm-started from the CPU-trained policy (`--init assets/policies/cpu_1050/dpd`; bash bench/gpu.sh train).
 name: dpd_gpu
 variant: dpd
 batch_drones: 1024

@@ -1,6 +1,6 @@
 # The one-GPU run of the shipped panodp policy (docs/TRAINING.md): the paper configuration (panodp.yaml: B = 1024,
 # T = 165, gamma_g = 0.4, AdamW 1e-3 cosine) with the cosine schedule over the iterations that one device-tool call
-# affords, warm-started from the CPU-trained policy (`--init assets/policies/panodp`; bash bench/gpu.sh train).
+# affords, warm-started from the CPU-trained policy (`--init assets/policies/cpu_1050/panodp`; bash bench/gpu.sh train).
 # Min stitching (pano.stitch = min): the CPU experiment of docs/RESULTS.md ("Bamboo forest") trained with it beat
 # the bilinear control on both circle-swap N = 64 and the bamboo forest; DPD+ has no stitching (one camera).
 name: panodp_gpu
