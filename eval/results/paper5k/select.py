@@ -9,7 +9,7 @@ later iteration). Held-out maps: seeds 0-11 (files beside this script; these map
 selection existed, but it reads none of them) and seeds 200-205 (heldout/, run only for the picks and the shipped
 pair, after the picks were made). The rule of docs/TRAINING.md on all 18 held-out maps: the picked paper-size pair
 replaces the shipped pair if each picked policy's paired mean SR difference to its shipped counterpart is >= 0."""
-import glob, json, os, numpy as np
+import glob, json, numpy as np
 D = "eval/results/paper5k"
 CANDIDATES = {"panodp": (1179, 3604, 5000), "dpd": (2064, 5000)}
 
@@ -27,6 +27,13 @@ def paired(a, b):
 
 
 DEV, HELD_A, HELD_B = range(100, 106), range(12), range(200, 206)
+
+
+def held(tag, key="sr"):
+    """(seeds 0-11, seeds 200-205) of one run."""
+    return per_map(f"{D}/{tag}_n64_rho1*.json", HELD_A, key), per_map(f"{D}/heldout/{tag}_n64_rho1_s200-205.json", HELD_B, key)
+
+
 picks = {}
 for method, its in CANDIDATES.items():
     dev = {it: per_map(f"{D}/dev/{method}_it{it}_n64_rho1_s100-105.json", DEV) for it in its}
@@ -35,20 +42,19 @@ for method, its in CANDIDATES.items():
     picks[method] = max(its, key=lambda it: (dev[it].mean(), it))
     print(f"pick {method}: iteration {picks[method]}")
 print()
-ok = True
+ok, both = True, {}
 for method, it in picks.items():
     rows = {}
     for name, tag in ((f"{method} it{it}", f"{method}_it{it}"), (f"{method} shipped", f"{method}_shipped")):
-        a = per_map(f"{D}/{tag}_n64_rho1*.json", HELD_A)
-        b = per_map(f"{D}/heldout/{tag}_n64_rho1_s200-205.json", HELD_B)
+        a, b = held(tag)
         rows[name] = (a, b, np.concatenate([a, b]))
+        arrival = np.concatenate(held(tag, "arrival")).mean()
         print(f"held {name:16s}: seeds 0-11 {a.mean():5.1f} ± {a.std():4.1f} %, seeds 200-205 {b.mean():5.1f} ± {b.std():4.1f} %"
               f" (per map " + " / ".join(f"{x:.1f}" for x in b) + f"), all 18 {rows[name][2].mean():5.1f} %, arrival (all 18) "
-              f"{np.concatenate([per_map(f'{D}/{tag}_n64_rho1*.json', HELD_A, 'arrival'), per_map(f'{D}/heldout/{tag}_n64_rho1_s200-205.json', HELD_B, 'arrival')]).mean():.1f} %")
+              f"{arrival:.1f} %")
     (pa, pb, pall), (sa, sb, sall) = rows.values()
     print(f"held {method} it{it} - shipped: seeds 0-11 {paired(pa, sa)}; seeds 200-205 {paired(pb, sb)}; all 18 {paired(pall, sall)}")
     ok &= (pall - sall).mean() >= 0
+    both[method] = pall
 print("picked paper-size pair at least as good as the shipped pair on both policies (18 held-out maps):", bool(ok))
-both = {m: np.concatenate([per_map(f"{D}/{m}_it{it}_n64_rho1*.json", HELD_A),
-                           per_map(f"{D}/heldout/{m}_it{it}_n64_rho1_s200-205.json", HELD_B)]) for m, it in picks.items()}
 print(f"held panodp it{picks['panodp']} - dpd it{picks['dpd']} (18 maps): {paired(both['panodp'], both['dpd'])}")
