@@ -146,8 +146,7 @@ def test_package_data_resolves_in_the_checkout():
     from panodp_mjx import resources
     from panodp_mjx.policy import controller as policy_controller
     from panodp_mjx.learn import trainer
-    assert os.path.isfile(os.path.join(resources.assets_dir(), "policies", *resources.DEFAULT_POLICIES["panodp"].split("/"),
-                                       "params.msgpack"))
+    assert os.path.isfile(os.path.join(resources.shipped_policy_dir("panodp"), "params.msgpack"))
     assert os.path.isfile(os.path.join(resources.assets_dir(), "quadrotor.xml"))
     assert os.path.isfile(os.path.join(resources.config_dir(), "tiny.yaml"))
     assert policy_controller.ASSETS == os.path.join(resources.assets_dir(), "policies")
