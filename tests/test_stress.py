@@ -464,6 +464,18 @@ def test_tables_leave_out_runs_of_another_policy(tmp_path):
     assert "Left out: 1 run file(s)" in md and "panodp__N8_rho0.5_vrand" in md
 
 
+def test_tables_name_the_scene_seeds_of_the_run_files(tmp_path):
+    cfg = stress.RunConfig(8, 0.5, None)
+    panels = [stress._panel("a", "(a) tiny", "(a) tiny", [(cfg, "N=8", "$N=8$")])]
+    rows = [{"sr": 0.5, "cr": 0.1, "mfct": 3.0, "arrival": 0.5, "speed": 1.0, "wall_s": 1.0, "seed": s}
+            for s in (1, 2)]  # a run of --seed 1 --maps 2
+    stress._write_json({"method": "goal", "signature": {"protocol": "paper"}, "maps": rows, "mean": rows[0],
+                        "std": {k: 0.0 for k in rows[0]}, "episode_wall_s": 1.0, "device": "cpu", "date": "d"},
+                       os.path.join(tmp_path, "runs", stress.run_name("goal", cfg) + ".json"))
+    md_path, _ = stress.write_tables(str(tmp_path), panels, ["goal"])
+    assert "maps per configuration: 2 (scene seeds 1, 2;" in open(md_path).read()
+
+
 def test_occlusion_reruns_a_learned_method_when_its_weights_change(tmp_path, monkeypatch):
     from panodp_mjx.controllers import make
     calls = []

@@ -401,13 +401,15 @@ def write_tables(out_dir: str, panels, methods: Sequence[str], summary: dict | N
     devices = sorted({r.get("device", "?") for per in res.values() for r in per.values()})
     n_maps = sorted({len(r.get("maps", [])) for per in res.values() for r in per.values()})
     dates = sorted({r.get("date", "?") for per in res.values() for r in per.values()})
+    seeds = sorted({m["seed"] for per in res.values() for r in per.values() for m in r.get("maps", []) if "seed" in m})
     proto = get_protocol(protocol)
     head = [f"# {title} — protocol `{protocol}`", "",
             f"Protocol `{protocol}` (docs/STRESS-BENCHMARK.md): margin {proto.margin_m:g} m, clear discs "
             f"{proto.clear_radius_m:g} m, ρ_obs unit {proto.density_area_m2:g} m², episode "
             f"min({proto.time_factor:g}·2R/v_{proto.episode_speed}, {proto.max_episode_s:g} s).", "",
             f"Device(s): {', '.join(devices) or '–'}; date(s) {', '.join(dates) or '–'}; maps per configuration: "
-            f"{', '.join(map(str, n_maps)) or '–'} (scene seeds 0, 1, ...; identical for every method). "
+            f"{', '.join(map(str, n_maps)) or '–'} (scene seeds {', '.join(map(str, seeds)) or '–'}; identical for every "
+            "method). "
             "Cells: mean ± std over maps (population std). **Bold** = best, <ins>underline</ins> = second per "
             "column among the ranked methods; reference rows are not ranked. Privileged planners read neighbour and "
             "obstacle state (exact, within r_s = 24 m) and run their frozen literature / default parameters; "

@@ -2,8 +2,8 @@
 iterations (stress_n512/) and at 5 000 (stress_n512_it5000/) minus the shipped reduced PanoDP
 (eval/results/stress_paper_cpu/), and 5 000 minus 3 604; then the paper-size DPD† at 5 000 iterations
 (stress_n512_dpd5000/) minus the shipped reduced DPD†, and the paper-size PanoDP minus the paper-size DPD† (both at
-5 000); and the default PanoDP since 2026-12-24 (1 179 iterations, stress_n512_it1179/, map 0 only) against the
-others on map 0: the numbers of docs/RESULTS.md ("The paper-size policy at N = 512"). Run from the repository root:
+5 000); and the default PanoDP since 2026-12-24 (1 179 iterations: map 0 in stress_n512_it1179/, maps 1-2 in
+stress_n512_it1179_s12/) against the others: the numbers of docs/RESULTS.md ("The paper-size policy at N = 512"). Run from the repository root:
     .venv/bin/python eval/results/paper5k/paired.py
 Differences in percentage points (speed in m/s); mean ± standard error over the three maps; then the first
 violations by what they hit, summed over the maps."""
@@ -13,7 +13,8 @@ load = lambda folder, method: json.load(open(f"{R}/{folder}/runs/{method}__N512_
 runs = {"shipped": load("stress_paper_cpu", "panodp"), "it3604": load("paper5k/stress_n512", "panodp"),
         "it5000": load("paper5k/stress_n512_it5000", "panodp"), "dpd_shipped": load("stress_paper_cpu", "dpd"),
         "dpd_it5000": load("paper5k/stress_n512_dpd5000", "dpd"),
-        "it1179": load("paper5k/stress_n512_it1179", "panodp")}  # the default PanoDP since 2026-12-24: map 0 only
+        # the default PanoDP since 2026-12-24: map 0 (--maps 1) and maps 1-2 (--seed 1 --maps 2), run separately
+        "it1179": load("paper5k/stress_n512_it1179", "panodp") + load("paper5k/stress_n512_it1179_s12", "panodp")}
 for hi, lo in (("it3604", "shipped"), ("it5000", "shipped"), ("it5000", "it3604"),
                ("dpd_it5000", "dpd_shipped"), ("it5000", "dpd_it5000"), ("it1179", "shipped"), ("it1179", "it5000"),
                ("it1179", "dpd_it5000")):
