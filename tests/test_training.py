@@ -340,8 +340,6 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
     default before) load as controllers; within the reduced pair the two variants had the same training budget and
     schedule, the default pair the same schedule and batch (iterations picked per policy); so do the reduced Table
     I's five exports."""
-    import json
-    from panodp_mjx import resources
     from panodp_mjx.controllers import make
     from panodp_mjx.policy.controller import ASSETS
     budget = lambda m: (m.get("total_iterations", m["iteration"]), m["train_config"]["iters"],
@@ -361,7 +359,6 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
         os.path.join("paper5k_it1179", "panodp"))
     # the reduced Table I's five exports (the ablation controllers' shipped policies among them): each loads as its
     # own variant, and all five had the same budget and schedule (1 050 iterations of a 1 050-iteration cosine)
-    from panodp_mjx import resources
     from panodp_mjx.policy.controller import load
     table = os.path.join(ASSETS, "table1_1050")
     assert sorted(os.listdir(table)) == sorted(resources.POLICY_CONTROLLERS)
