@@ -7,9 +7,11 @@ occlusion_cpu_s10_n1024/, same seeds and scene signature): the numbers of docs/R
 SR differences in percentage points: mean ± standard error over the ten seeds, then seeds worse / better."""
 import json, numpy as np
 R = "eval/results"
-sr = lambda folder, cond: [s["sr"] for s in json.load(open(f"{R}/{folder}/runs/panodp__multi__{cond}.json"))["per_seed"]]
-seeds = lambda folder, cond: [s["seed"] for s in json.load(open(f"{R}/{folder}/runs/panodp__multi__{cond}.json"))["per_seed"]]
 HERE, REDUCED = "occlusion_paper5k_it1179_s10_n1024", "occlusion_cpu_s10_n1024"
+CONDS = ("none", "front", "left", "back", "right")
+per_seed = {(f, c): json.load(open(f"{R}/{f}/runs/panodp__multi__{c}.json"))["per_seed"] for f in (HERE, REDUCED) for c in CONDS}
+sr = lambda folder, cond: [s["sr"] for s in per_seed[folder, cond]]
+seeds = lambda folder, cond: [s["seed"] for s in per_seed[folder, cond]]
 
 
 def show(name, hi, lo):
@@ -22,6 +24,6 @@ for cond in ("front", "left", "back", "right"):
     assert seeds(HERE, cond) == seeds(HERE, "none")
     show(f"{cond} failed - none", sr(HERE, cond), base)
 show("(right - none) - (left - none)", sr(HERE, "right"), sr(HERE, "left"))
-for cond in ("none", "front", "left", "back", "right"):
+for cond in CONDS:
     assert seeds(REDUCED, cond) == seeds(HERE, cond)
     show(f"default - reduced, {cond}", sr(HERE, cond), sr(REDUCED, cond))
