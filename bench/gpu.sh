@@ -25,11 +25,15 @@ F='Failed to import (mujoco_)?warp|warp-lang|Pallas Triton backend is deprecated
 # overrides, so a resume needs none). Each run stops after MINUTES wall minutes (default 8) or at STOP_AT total
 # iterations (default: the config's `iters`, the cosine schedule's length). Every run folder comes back as
 # $OUT/<name>.tgz (newest checkpoint only) with the logs; at most 7 runs per call. MEM_FRACTION: each run's share
-# of GPU memory (XLA_PYTHON_CLIENT_MEM_FRACTION, default 0.15).
+# of GPU memory (XLA_PYTHON_CLIENT_MEM_FRACTION, default 0.15). Compiled steps are cached in runs/jax_cache.
 task_train() {
   mkdir -p runs/paper
   local M=${MINUTES:-8} names=() entries e w name cfg dir stop args newest c
   export XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.15}
+  # JAX's persistent compilation cache in the ignored runs/ (kept on a warm machine): a later chunk of the same run
+  # loads its compiled step instead of compiling it again (JAX_CACHE=none turns it off)
+  [ "${JAX_CACHE:-}" = none ] || export JAX_COMPILATION_CACHE_DIR=${JAX_CACHE:-$PWD/runs/jax_cache} \
+    JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=2
   IFS=';' read -ra entries <<< "$RUNS"
   for e in "${entries[@]}"; do
     read -ra w <<< "$e"; [ ${#w[@]} -ge 2 ] || continue
