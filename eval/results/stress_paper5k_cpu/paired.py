@@ -2,7 +2,7 @@
 since 2026-12-24 (this folder: PanoDP at 1 179 paper-size iterations, DPD-dagger at 5 000) minus the reduced pair on
 the same maps (eval/results/stress_paper_cpu/), and PanoDP minus DPD-dagger within each pair, for every
 configuration this folder has both methods of (or one, for the first comparison): the numbers of docs/RESULTS.md
-("The default pair in the stress test"). Run from the repository root:
+("The default pair in the stress test, panel (a)" and "The default pair in panels (b) and (c)"). Run from the repository root:
     .venv/bin/python eval/results/stress_paper5k_cpu/paired.py
 SR and arrival in percentage points: per map, then mean ± standard error over the maps."""
 import glob, json, os, numpy as np
