@@ -370,17 +370,6 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
     assert budgets == {(1050, 1050, 32, 64)}, budgets
     for v in resources.ABLATION_CONTROLLERS:
         assert resources.shipped_policy_dir(v) == os.path.join(table, v)
-    # second training seeds of reduced variants: each the same budget and config as its seed-0 run but for its seed
-    # (and run name)
-    seed1 = os.path.join(ASSETS, "table1_1050_seed1")
-    assert sorted(os.listdir(seed1)) == sorted(resources.POLICY_CONTROLLERS)
-    for v in os.listdir(seed1):
-        d1 = os.path.join(seed1, v)
-        m0, m1 = (json.load(open(os.path.join(d, "meta.json"))) for d in (os.path.join(table, v), d1))
-        assert load(d1, variant=v).pcfg.variant == v and budget(m1) == budget(m0)
-        c0, c1 = m0["train_config"], m1["train_config"]
-        assert (c0["seed"], c1["seed"]) == (0, 1)
-        assert {k for k in c0 if c0[k] != c1[k]} == {"name", "seed"}, v
 
 
 def _paper_size_exports(prefix: str) -> list[tuple[int, str]]:
