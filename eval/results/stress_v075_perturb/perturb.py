@@ -14,11 +14,12 @@ not an emulation of the GPU.
   .venv/bin/python eval/results/stress_v075_perturb/perturb.py [--noise SEED [--ulp]] [--src DIR] DST
 """
 import argparse
-import json
 import os
 
 import numpy as np
 from flax import serialization
+
+from panodp_mjx.policy import checkpoint
 
 
 def round_tf32(x: np.ndarray) -> np.ndarray:
@@ -66,7 +67,7 @@ def main() -> None:
                     help="random noise of this seed instead of rounding")
     ap.add_argument("--ulp", action="store_true", help="with --noise: one float32 step up or down, not TF32 noise")
     a = ap.parse_args()
-    with open(os.path.join(a.src, "params.msgpack"), "rb") as f:
+    with open(os.path.join(a.src, checkpoint.POLICY_FILE), "rb") as f:
         tree = serialization.msgpack_restore(f.read())
     if a.noise is None:
         move, what = round_tf32, "rounded to TF32"
@@ -75,14 +76,9 @@ def main() -> None:
         fn, size = (ulp_flip, "one float32 step") if a.ulp else (tf32_noise, "TF32-sized noise")
         move, what = (lambda x: fn(x, rng)), f"moved by {size} (seed {a.noise})"
     out, rel = perturb_tree(tree, move)
-    os.makedirs(a.dst, exist_ok=True)
-    with open(os.path.join(a.dst, "params.msgpack"), "wb") as f:
-        f.write(serialization.msgpack_serialize(out))
-    with open(os.path.join(a.src, "meta.json")) as f:
-        meta = json.load(f)
-    meta["perturbation"] = f"weights of {a.src} {what} (eval/results/stress_v075_perturb/perturb.py)"
-    with open(os.path.join(a.dst, "meta.json"), "w") as f:
-        json.dump(meta, f, indent=2)
+    meta = dict(checkpoint.read_meta(a.src),
+                perturbation=f"weights of {a.src} {what} (eval/results/stress_v075_perturb/perturb.py)")
+    checkpoint.export_policy(a.dst, out, meta)
     print(f"{a.dst}: {rel.size} weights {what}; relative change max {rel.max():.2e}, mean {rel.mean():.2e}")
 
 
