@@ -28,7 +28,8 @@ for label, ms in runs:
              for s in seeds]
     print(f"| {label} | " + " | ".join(cells) + " |")
 for s in seeds:
-    cpu = [100 * ms[s]["sr"] for label, ms in runs if "CPU" in label and s in ms]
+    # the two-thread run repeats the one-core run (a check that the CPU repeats itself), so it is not counted again
+    cpu = [100 * ms[s]["sr"] for label, ms in runs if "CPU" in label and "two threads" not in label and s in ms]
     gpu = [100 * ms[s]["sr"] for label, ms in runs if "H100" in label and s in ms]
     if len(cpu) >= 3:
         print(f"\nmap {s}: {len(cpu)} CPU runs SR {min(cpu):.1f}-{max(cpu):.1f} %, mean {np.mean(cpu):.1f}, "
