@@ -8,7 +8,8 @@ paper-size w/o GRU at 1 040 iterations (an unequal budget) minus each PanoDP, an
 iterations (near w/o GRU's budget) against w/o GRU and against itself at 5 000, and w/o GRU at 1 901 against itself
 at 1 040 and against PanoDP at 5 000; PanoDP at 3 604 between its 1 179 and 5 000; w/o GRU at 4 709 against
 itself at 1 901 and against PanoDP at 5 000; w/o GRU at 5 000 against itself at 4 709, against PanoDP at 5 000 (the
-equal-budget pair) and against the default PanoDP at 1 179. The rule (docs/TRAINING.md): the paper-size
+equal-budget pair) and against the default PanoDP at 1 179; concat MLP at 4 122 against PanoDP at 3 604 and 5 000
+(the budgets on either side of it), against w/o GRU at 5 000 and against the default PanoDP at 1 179. The rule (docs/TRAINING.md): the paper-size
 pair becomes the default if each of its policies is at least as good as its reduced counterpart, i.e. a paired mean
 SR difference >= 0."""
 import glob, json, numpy as np
@@ -20,7 +21,8 @@ RUNS = [("panodp_it5000", "PanoDP, paper size, 5 000 iterations"), ("panodp_ship
         ("no_gru_it1901", "w/o GRU, paper size, 1 901 iterations (not part of the rule)"),
         ("panodp_it3604", "PanoDP, paper size, 3 604 iterations (not part of the rule)"),
         ("no_gru_it4709", "w/o GRU, paper size, 4 709 iterations (not part of the rule)"),
-        ("no_gru_it5000", "w/o GRU, paper size, 5 000 iterations (not part of the rule)")]
+        ("no_gru_it5000", "w/o GRU, paper size, 5 000 iterations (not part of the rule)"),
+        ("concat_mlp_it4122", "concat MLP, paper size, 4 122 iterations (not part of the rule)")]
 per = {}
 for r, _ in RUNS:
     maps = {m["seed"]: m for f in glob.glob(f"{D}/{r}_n64_rho1*.json") for m in json.load(open(f))["maps"]}
@@ -42,7 +44,9 @@ OTHER = (("panodp_it5000", "dpd_it5000"), ("panodp_shipped", "dpd_shipped"), ("n
          ("panodp_it1179", "panodp_shipped"), ("no_gru_it1901", "no_gru_it1040"), ("no_gru_it1901", "panodp_it5000"),
          ("panodp_it3604", "panodp_it1179"), ("panodp_it5000", "panodp_it3604"), ("no_gru_it4709", "no_gru_it1901"),
          ("no_gru_it4709", "panodp_it5000"), ("no_gru_it5000", "no_gru_it4709"), ("no_gru_it5000", "panodp_it5000"),
-         ("no_gru_it5000", "panodp_it1179"))
+         ("no_gru_it5000", "panodp_it1179"), ("concat_mlp_it4122", "panodp_it3604"),
+         ("concat_mlp_it4122", "panodp_it5000"), ("concat_mlp_it4122", "no_gru_it5000"),
+         ("concat_mlp_it4122", "panodp_it1179"))
 for hi, lo in RULE + OTHER:
     d = sr(hi) - sr(lo)
     print(f"{hi} - {lo}, SR: {d.mean():+.1f} ± {d.std(ddof=1) / np.sqrt(len(d)):.1f} pp (s.e.), better / worse on "
