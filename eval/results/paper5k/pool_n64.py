@@ -3,15 +3,10 @@ DPD-dagger at 5 000 iterations) and the shipped reduced pair (1 050 iterations),
 default-policy check of docs/TRAINING.md ("Which pair is the default, on twelve maps"). Run from the repository root:
     .venv/bin/python eval/results/paper5k/pool_n64.py
 std: over maps (population, as `panodp eval`); paired: paper size minus reduced on the same map, mean and standard
-error, and the maps where the first policy is better / worse; then PanoDP minus DPD-dagger within each pair, and the
-paper-size w/o GRU at 1 040 iterations (an unequal budget) minus each PanoDP, and the paper-size PanoDP at 1 179
-iterations (near w/o GRU's budget) against w/o GRU and against itself at 5 000, and w/o GRU at 1 901 against itself
-at 1 040 and against PanoDP at 5 000; PanoDP at 3 604 between its 1 179 and 5 000; w/o GRU at 4 709 against
-itself at 1 901 and against PanoDP at 5 000; w/o GRU at 5 000 against itself at 4 709, against PanoDP at 5 000 (the
-equal-budget pair) and against the default PanoDP at 1 179; concat MLP at 4 122 against PanoDP at 3 604 and 5 000
-(the budgets on either side of it), against w/o GRU at 5 000 and against the default PanoDP at 1 179. The rule (docs/TRAINING.md): the paper-size
-pair becomes the default if each of its policies is at least as good as its reduced counterpart, i.e. a paired mean
-SR difference >= 0."""
+error, and the maps where the first policy is better / worse; then the other pairings in OTHER (PanoDP minus
+DPD-dagger within each pair, and each export outside the rule against its neighbours in budget and variant).
+The rule (docs/TRAINING.md): the paper-size pair becomes the default if each of its policies is at least as good as
+its reduced counterpart, i.e. a paired mean SR difference >= 0."""
 import glob, json, numpy as np
 D = "eval/results/paper5k"
 RUNS = [("panodp_it5000", "PanoDP, paper size, 5 000 iterations"), ("panodp_shipped", "PanoDP, reduced (shipped)"),
