@@ -30,8 +30,8 @@ for hi, lo in (("it3604", "shipped"), ("it5000", "shipped"), ("it5000", "it3604"
         d = np.array([y[k] - x[k] for x, y in zip(runs[lo], runs[hi])]) * (100 if k != "speed" else 1)
         se = f" ± {d.std(ddof=1) / np.sqrt(len(d)):.2f} (s.e.)" if len(d) > 1 else " (one map)"
         print(" ", k, np.round(d, 2), f"mean {d.mean():+.2f}{se}")
+fv = lambda maps: [sum(r[f"n_first_{w}"] for r in maps) for w in ("drone", "obstacle", "floor")]
 for n, m in runs.items():  # seeds 0-2, the maps every run has; then all of its maps where it has more
-    fv = lambda maps: [sum(r[f"n_first_{w}"] for r in maps) for w in ("drone", "obstacle", "floor")]
     print(n, "first violations drone / obstacle / floor, seeds 0-2", fv(m[:3]),
           *([f"seeds 0-{len(m) - 1}", fv(m)] if len(m) > 3 else []))
 # the default pair over every map it ran (seeds 0-4): mean ± population std over maps (SR, arrival in %), map means
