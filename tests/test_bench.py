@@ -65,6 +65,70 @@ def test_compare_runs_tables_equal_iteration_windows_and_plots(tmp_path, monkeyp
     sys.modules.pop("compare_runs", None)
 
 
+def _train_archive(tmp_path, name: str, iters: list[int], resumed_at: int | None, cfg: str = "iters: 50\n") -> str:
+    """A `bash bench/gpu.sh train` run archive: <name>/ with a checkpoint, the log, config, console and export."""
+    import tarfile
+    src = tmp_path / f"src_{name}_{iters[-1]}" / name
+    (src / f"ckpt_{iters[-1]:08d}").mkdir(parents=True)
+    (src / f"ckpt_{iters[-1]:08d}" / "state").write_text("x")
+    (src / "policy").mkdir()
+    (src / "policy" / "meta.json").write_text(json.dumps({"total_iterations": iters[-1]}))
+    (src / "log.jsonl").write_text("".join(json.dumps({"iter": it, "loss": 1.0 / it}) + "\n" for it in iters))
+    (src / "config.yaml").write_text(cfg)
+    (src / "summary.json").write_text(json.dumps({"iterations": iters[-1]}))
+    head = f"[train] resumed /x/runs/paper/{name}/ckpt_{resumed_at:08d} at iteration {resumed_at} (log cut back)\n" \
+        if resumed_at is not None else "[train] new run\n"
+    (src / "train.log").write_text(head + f"[train] stopped at iteration {iters[-1]}\n")
+    archive = tmp_path / f"{name}_{iters[-1]}.tgz"
+    with tarfile.open(archive, "w:gz") as t:
+        t.add(src, arcname=name)
+    return str(archive)
+
+
+def test_gpu_keep_files_each_chunk_once_and_refuses_what_is_not_the_run(tmp_path, monkeypatch, capsys):
+    """bench/gpu_keep.py: a resumed run's archive holds its whole log; the result folder gets only the rows each
+    call added, one console per call, the config once; a wrong archive or another run's folder writes nothing."""
+    monkeypatch.syspath_prepend(BENCH)
+    import gpu_keep
+    runs, res, exp = tmp_path / "runs", tmp_path / "res" / "r_11-30", tmp_path / "policy"
+    # call 1 resumed the run at 10 and went to 20; the archive's log holds 5..20
+    a1 = _train_archive(tmp_path, "r", [5, 10, 15, 20], resumed_at=10)
+    assert gpu_keep.main([a1, str(res), "--runs-dir", str(runs), "--export", str(exp)]) == 0
+    assert "2 log rows (iterations 15-20)" in capsys.readouterr().out
+    assert [json.loads(x)["iter"] for x in (res / "log.jsonl").read_text().splitlines()] == [15, 20]
+    assert (runs / "r" / "ckpt_00000020").is_dir() and json.loads((exp / "meta.json").read_text())["total_iterations"] == 20
+    # call 2 resumed at 20 and went to 30: rows 25 and 30 are added, console 2, the previous run folder kept as .prev
+    a2 = _train_archive(tmp_path, "r", [5, 10, 15, 20, 25, 30], resumed_at=20)
+    assert gpu_keep.main([a2, str(res), "--runs-dir", str(runs)]) == 0
+    assert [json.loads(x)["iter"] for x in (res / "log.jsonl").read_text().splitlines()] == [15, 20, 25, 30]
+    assert sorted(os.listdir(res)) == ["config.yaml", "log.jsonl", "summary.json", "train_chunk1.log", "train_chunk2.log"]
+    assert (runs / "r" / "ckpt_00000030").is_dir() and (runs / "r.prev" / "ckpt_00000020").is_dir()
+    capsys.readouterr()
+    before = {f: (res / f).read_text() for f in os.listdir(res)}
+    # the same archive again, another run's config, an archive without a checkpoint, a missing file: refused by name
+    assert gpu_keep.main([a2, str(res), "--runs-dir", str(runs)]) == 2
+    assert "no log rows after iteration 30" in capsys.readouterr().err
+    a3 = _train_archive(tmp_path, "r", [35, 40], resumed_at=30, cfg="iters: 99\n")
+    assert gpu_keep.main([a3, str(res), "--runs-dir", str(runs)]) == 2
+    assert "config.yaml: differs" in capsys.readouterr().err
+    import shutil, tarfile
+    bare = tmp_path / "bare"
+    shutil.copytree(tmp_path / "src_r_30" / "r", bare / "r")
+    shutil.rmtree(bare / "r" / "ckpt_00000030")
+    with tarfile.open(tmp_path / "bare.tgz", "w:gz") as t:
+        t.add(bare / "r", arcname="r")
+    assert gpu_keep.main([str(tmp_path / "bare.tgz"), str(res), "--runs-dir", str(runs)]) == 2
+    assert "holds no checkpoint" in capsys.readouterr().err
+    assert gpu_keep.main([str(tmp_path / "nothing.tgz"), str(res)]) == 2
+    assert "nothing.tgz: no such file" in capsys.readouterr().err
+    assert {f: (res / f).read_text() for f in os.listdir(res)} == before and (runs / "r" / "ckpt_00000030").is_dir()
+    # a fresh run (no resume line) into a new folder keeps all its rows
+    a4 = _train_archive(tmp_path, "f", [1, 5, 10], resumed_at=None)
+    assert gpu_keep.main([a4, str(tmp_path / "res" / "f"), "--runs-dir", str(runs)]) == 0
+    assert [json.loads(x)["iter"] for x in (tmp_path / "res" / "f" / "log.jsonl").read_text().splitlines()] == [1, 5, 10]
+    sys.modules.pop("gpu_keep", None)
+
+
 @pytest.mark.slow  # the bench script run whole: end to end
 def test_stitch_bench_times_both_orders_and_finds_them_equal(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(BENCH)
