@@ -20,7 +20,6 @@ export) after each call: the command printed at the end.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import re
 import shutil
@@ -35,23 +34,14 @@ class KeepError(Exception):
     """A bad archive or a result folder that does not belong to the run, named in the message."""
 
 
-def _rows(path: str) -> list[dict]:
-    """The log rows of a log.jsonl ([] if missing); a line that is not a row with 'iter' is refused by file and line."""
-    if not os.path.isfile(path):
-        return []
-    rows = []
-    with open(path) as f:
-        for no, line in enumerate(f, 1):
-            if not line.strip():
-                continue
-            try:
-                row = json.loads(line)
-            except ValueError as e:
-                raise KeepError(f"{path}:{no}: not a JSON log row ({e})") from None
-            if not isinstance(row, dict) or "iter" not in row:
-                raise KeepError(f"{path}:{no}: not a log row with 'iter'")
-            rows.append(row)
-    return rows
+def _rows(folder: str) -> list[dict]:
+    """The log rows of folder/log.jsonl ([] if missing): `trainer.read_log`, its refusal as a KeepError."""
+    from panodp_mjx.errors import FileFormatError
+    from panodp_mjx.learn import trainer
+    try:
+        return trainer.read_log(folder)
+    except FileFormatError as e:
+        raise KeepError(str(e)) from None
 
 
 def _unpack(archive: str, tmp: str) -> str:
@@ -80,15 +70,16 @@ def _unpack(archive: str, tmp: str) -> str:
 def keep(archive: str, result_dir: str, runs_dir: str = "runs/paper", export: str | None = None) -> dict:
     """File the archive (module docstring). Returns what was done: name, rows added, their iterations, chunk file.
     Nothing is written anywhere before every check has passed."""
+    from panodp_mjx import jsonio
     with tempfile.TemporaryDirectory() as tmp:
         run = _unpack(archive, tmp)
         name = os.path.basename(run)
         console = open(os.path.join(run, "train.log")).read()
-        rows = _rows(os.path.join(run, "log.jsonl"))
+        rows = _rows(run)
         if not rows:
             raise KeepError(f"{archive}: {name}/log.jsonl has no rows")
         kept_log = os.path.join(result_dir, "log.jsonl")
-        kept = _rows(kept_log)
+        kept = _rows(result_dir)
         m = RESUMED.search(console)
         after = kept[-1]["iter"] if kept else (int(m.group(1)) if m else 0)
         new = [r for r in rows if r["iter"] > after]
@@ -104,7 +95,7 @@ def keep(archive: str, result_dir: str, runs_dir: str = "runs/paper", export: st
         # every check passed: write
         os.makedirs(result_dir, exist_ok=True)
         with open(kept_log, "a") as f:
-            f.writelines(json.dumps(r) + "\n" for r in new)
+            f.writelines(jsonio.dumps(r) + "\n" for r in new)  # as the trainer writes them
         k = 1
         while os.path.exists(os.path.join(result_dir, f"train_chunk{k}.log")):
             k += 1
