@@ -6,7 +6,7 @@ iterations (stress_n512/) and at 5 000 (stress_n512_it5000/) minus the shipped r
 stress_n512_it1179_s12/) against the others: the numbers of docs/RESULTS.md ("The paper-size policy at N = 512").
 The default pair (PanoDP 1 179, DPD† 5 000) also ran maps 3 and 4 (stress_n512_it1179_s3/, _s4/,
 stress_n512_dpd5000_s3/, _s4/; 2026-12-25) and then maps 5-9 (_s5/ ... _s9/, each one map; those present are
-read); a pairing uses the maps both of its runs have (seeds in order). Run from the repository root:
+read); a pairing uses the maps both of its runs have (matched by seed). Run from the repository root:
     .venv/bin/python eval/results/paper5k/paired.py
 Differences in percentage points (speed in m/s); mean ± standard error over the maps; then the first violations by
 what they hit, summed over the maps; then the default pair over all its maps."""
@@ -27,15 +27,17 @@ for hi, lo in (("it3604", "shipped"), ("it5000", "shipped"), ("it5000", "it3604"
                ("dpd_it5000", "dpd_shipped"), ("it5000", "dpd_it5000"), ("it1179", "shipped"), ("it1179", "it5000"),
                ("it1179", "dpd_it5000")):
     print(f"{hi} - {lo}")
-    assert all(x["seed"] == y["seed"] for x, y in zip(runs[lo], runs[hi])), (hi, lo)
-    for k in ("sr", "arrival", "speed"):  # on the maps both ran (zip stops at the shorter list; seeds in order)
-        d = np.array([y[k] - x[k] for x, y in zip(runs[lo], runs[hi])]) * (100 if k != "speed" else 1)
+    by_seed = {x["seed"]: x for x in runs[lo]}
+    both = [(by_seed[y["seed"]], y) for y in runs[hi] if y["seed"] in by_seed]  # the maps both ran, paired by seed
+    print("  seeds", [y["seed"] for _, y in both])
+    for k in ("sr", "arrival", "speed"):
+        d = np.array([y[k] - x[k] for x, y in both]) * (100 if k != "speed" else 1)
         se = f" ± {d.std(ddof=1) / np.sqrt(len(d)):.2f} (s.e.)" if len(d) > 1 else " (one map)"
         print(" ", k, np.round(d, 2), f"mean {d.mean():+.2f}{se}")
 fv = lambda maps: [sum(r[f"n_first_{w}"] for r in maps) for w in ("drone", "obstacle", "floor")]
 for n, m in runs.items():  # seeds 0-2, the maps every run has; then all of its maps where it has more
     print(n, "first violations drone / obstacle / floor, seeds 0-2", fv(m[:3]),
-          *([f"seeds 0-{len(m) - 1}", fv(m)] if len(m) > 3 else []))
+          *([f"seeds {[r['seed'] for r in m]}", fv(m)] if len(m) > 3 else []))
 # the default pair over every map it ran (seeds 0, 1, ...): mean ± population std over maps (SR, arrival in %), map means
 for n in ("it1179", "dpd_it5000"):
     m = runs[n]
