@@ -1,7 +1,7 @@
 """Picks the iteration of each paper-size policy on development maps, then reports the picks on held-out maps against
 the shipped reduced pair (docs/TRAINING.md, "Which iteration, chosen on development maps"). Run from the repository
 root:
-    .venv/bin/python eval/results/paper5k/select.py
+    .venv/bin/python eval/results/paper5k/pick.py
 Protocol: circle-swap N = 64, protocol v1, rho = 1, speeds U[0.75, 3.25] m/s, one map after the other.
 Development maps: seeds 100-105 (dev/). Candidates: every export of the run at hand (PanoDP at 1 179, 3 604 and
 5 000 iterations; DPD-dagger at 2 064 and 5 000). Pick: the highest mean SR over the development maps (ties: the
