@@ -1,7 +1,9 @@
 # Downloads (here, with pip) the wheels a bare GPU machine (Python 3.12 + JAX CUDA, no MuJoCo / Flax) needs, into
 # the ignored .whl/ folder that device-tool calls carry; bench/gpu_setup.sh installs them there. Versions match the
 # CPU venv's requirements.lock (mujoco 4.1.0 needs mujoco-core 4.1.0; mujoco-studio is left out: not needed
-# headless; jax is the GPU image's own). ~19 MB.
+# headless; jax is the GPU image's own). 16.7 MB (du -b, 2026-12-25).
+# rich, markdown-it-py, mdurl, pygments and pyyaml (flax's and the configs' dependencies, ~2.5 MB) are left out: the GPU
+# image has them (the device tool's KINDS.md), and with a paper-size checkpoint carried the tree would not fit.
 # orbax-checkpoint + tensorstore (22 MB) are needed by training (checkpoints); left out because nothing we run
 # imports them and the carry limit is 64 MiB with the tree: uvloop (optional in orbax), pyopengl (rendering runs on
 # the local machine, panodp_mjx/studies/render.py --trajectory).
@@ -12,8 +14,8 @@ P=""; for n in 17 24 27 28 31 34 35; do P="$P --platform manylinux_2_${n}_x86_64
 python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp $P \
   --platform manylinux2014_x86_64 --platform manylinux1_x86_64 -d .whl \
   mujoco==4.1.0 mujoco-core==4.1.0 mujoco-mjx==4.1.0 flax==0.12.8 optax==0.2.9 \
-  msgpack treescope rich markdown-it-py mdurl pygments etils absl-py nest-asyncio protobuf humanize \
-  simplejson aiofiles trimesh glfw pyyaml tqdm typing-extensions importlib-resources zipp fsspec chex \
+  msgpack treescope etils absl-py nest-asyncio protobuf humanize \
+  simplejson aiofiles trimesh glfw tqdm typing-extensions importlib-resources zipp fsspec chex \
   toolz prometheus-client psutil orbax-checkpoint==0.12.13  # tensorstore: the GPU image has it (22 MB, over the carry budget)
 python3 - <<'PY'
 import glob, os, zipfile

@@ -54,7 +54,7 @@ def test_gpu_wheels_pin_the_locked_versions():
 
 
 def test_tree_leaves_room_for_the_gpu_wheels():
-    """A GPU call carries the tracked tree plus bench/gpu_wheels.sh's wheels (~19 MB), under 64 MiB in all: the
+    """A GPU call carries the tracked tree plus bench/gpu_wheels.sh's wheels (~17 MB), under 64 MiB in all: the
     tracked files must leave that room (git-tracked bytes, so a clean clone measures what the device copies)."""
     if not os.path.isdir(os.path.join(ROOT, ".git")) or shutil.which("git") is None:
         pytest.skip("not a git checkout")
