@@ -17,8 +17,7 @@ import os
 # rows (their configs' `<name>_checkpoint` fields). The one list of them.
 LEARNED_CONTROLLERS = ("panodp", "dpd")
 # The Table I ablations (docs/TRAINING.md), also controllers that run an exported policy (--checkpoint applies),
-# shipped from the reduced Table I's runs under assets/policies/table1_1050/<name> (beside that table's PanoDP and
-# DPD†, 1 050 iterations each); not rows of the studies' defaults.
+# shipped from the paper-size Table I's runs (ABLATION_POLICIES); not rows of the studies' defaults.
 ABLATION_CONTROLLERS = ("no_gru", "no_circular", "concat_mlp")
 # Every controller that runs an exported policy.
 POLICY_CONTROLLERS = LEARNED_CONTROLLERS + ABLATION_CONTROLLERS
@@ -27,7 +26,11 @@ POLICY_CONTROLLERS = LEARNED_CONTROLLERS + ABLATION_CONTROLLERS
 # reduced pair that was the default before (1 050 CPU iterations each) is shipped under cpu_1050/<name>.
 DEFAULT_POLICIES = {"panodp": "paper5k_it1179/panodp", "dpd": "paper5k_dpd_it5000/dpd"}
 # controller -> its shipped policy folder, relative to assets/policies/
-SHIPPED_POLICIES = {**DEFAULT_POLICIES, **{n: f"table1_1050/{n}" for n in ABLATION_CONTROLLERS}}
+# The ablations' shipped policies, relative to assets/policies/: each the end of its paper-size run's 5 000-iteration
+# schedule, the budget of the paper-size PanoDP export paper5k_it5000 it is compared with in Table I (no iteration
+# was picked for them). The reduced Table I's five (1 050 iterations each) are under table1_1050/<name>.
+ABLATION_POLICIES = {n: f"paper5k_{n}_it5000/{n}" for n in ABLATION_CONTROLLERS}
+SHIPPED_POLICIES = {**DEFAULT_POLICIES, **ABLATION_POLICIES}
 
 # name -> its folder in the checkout, relative to the repository root (the package's parent folder).
 CHECKOUT_DIRS = {"assets": ("assets",), "configs": ("train", "configs")}

@@ -234,8 +234,8 @@ def test_eval_runs_a_shipped_table1_ablation_as_a_controller(controller, tmp_pat
     if controller == "concat_mlp":  # its input is the views themselves: a narrower camera is refused, by name
         assert cli.main([*argv, "--camera-width", "8"]) == 2
         err = capsys.readouterr().err
-        assert "--camera-width 8:" in err and "image_input 'views'" in err and "32 x 32" in err and not out.exists()
-    assert cli.main([*argv, "--camera-width", "32" if controller == "concat_mlp" else "8"]) == 0
+        assert "--camera-width 8:" in err and "image_input 'views'" in err and "64 x 64" in err and not out.exists()
+    assert cli.main([*argv, "--camera-width", "64" if controller == "concat_mlp" else "8"]) == 0
     result = json.loads(out.read_text())
     assert result["config"]["controller"] == controller and len(result["maps"]) == 1
     assert result["maps"][0]["episode_s"] == pytest.approx(1.0)

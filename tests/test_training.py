@@ -339,7 +339,7 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
     """The default pair (the paper-size runs at their picked iterations) and the reduced pair (`cpu_1050/`, the
     default before) load as controllers; within the reduced pair the two variants had the same training budget and
     schedule, the default pair the same schedule and batch (iterations picked per policy); so do the reduced Table
-    I's five exports."""
+    I's five exports; the ablation controllers load the paper-size ablations at the paper-size PanoDP's 5 000."""
     from panodp_mjx.controllers import make
     from panodp_mjx.policy.controller import ASSETS
     budget = lambda m: (m.get("total_iterations", m["iteration"]), m["train_config"]["iters"],
@@ -368,8 +368,15 @@ def test_shipped_policy_pairs_load_and_have_equal_budgets():
         assert load(d, variant=v).pcfg.variant == v
         budgets.add(budget(json.load(open(os.path.join(d, "meta.json")))))
     assert budgets == {(1050, 1050, 32, 64)}, budgets
+    # the ablation controllers' shipped policies: the paper-size runs at the end of their schedules, the budget of
+    # the paper-size PanoDP export at 5 000 (B = 1024, T = 165)
+    pano5k = json.load(open(os.path.join(ASSETS, "paper5k_it5000", "panodp", "meta.json")))
     for v in resources.ABLATION_CONTROLLERS:
-        assert resources.shipped_policy_dir(v) == os.path.join(table, v)
+        d = resources.shipped_policy_dir(v)
+        assert d == os.path.join(ASSETS, f"paper5k_{v}_it5000", v)
+        meta = json.load(open(os.path.join(d, "meta.json")))
+        assert meta["variant"] == v and make(v).name == v
+        assert budget(meta) == budget(pano5k) == (5000, 5000, 1024, 165), v
 
 
 def _paper_size_exports(prefix: str) -> list[tuple[int, str]]:

@@ -19,7 +19,8 @@ RUNS = [("panodp_it5000", "PanoDP, paper size, 5 000 iterations"), ("panodp_ship
         ("no_gru_it5000", "w/o GRU, paper size, 5 000 iterations (not part of the rule)"),
         ("concat_mlp_it4122", "concat MLP, paper size, 4 122 iterations (not part of the rule)"),
         ("concat_mlp_it5000", "concat MLP, paper size, 5 000 iterations (not part of the rule)"),
-        ("no_circular_it2385", "w/o circular conv, paper size, 2 385 iterations (not part of the rule)")]
+        ("no_circular_it2385", "w/o circular conv, paper size, 2 385 iterations (not part of the rule)"),
+        ("no_circular_it5000", "w/o circular conv, paper size, 5 000 iterations (not part of the rule)")]
 per = {}
 for r, _ in RUNS:
     maps = {m["seed"]: m for f in glob.glob(f"{D}/{r}_n64_rho1*.json") for m in json.load(open(f))["maps"]}
@@ -46,7 +47,10 @@ OTHER = (("panodp_it5000", "dpd_it5000"), ("panodp_shipped", "dpd_shipped"), ("n
          ("concat_mlp_it4122", "panodp_it1179"), ("concat_mlp_it5000", "concat_mlp_it4122"),
          ("concat_mlp_it5000", "panodp_it5000"), ("concat_mlp_it5000", "no_gru_it5000"),
          ("concat_mlp_it5000", "panodp_it1179"), ("no_circular_it2385", "panodp_it1179"),
-         ("no_circular_it2385", "panodp_it3604"), ("no_circular_it2385", "panodp_it5000"))
+         ("no_circular_it2385", "panodp_it3604"), ("no_circular_it2385", "panodp_it5000"),
+         ("no_circular_it5000", "no_circular_it2385"), ("no_circular_it5000", "panodp_it5000"),
+         ("no_circular_it5000", "no_gru_it5000"), ("no_circular_it5000", "concat_mlp_it5000"),
+         ("no_circular_it5000", "panodp_it1179"))
 for hi, lo in RULE + OTHER:
     d = sr(hi) - sr(lo)
     print(f"{hi} - {lo}, SR: {d.mean():+.1f} ± {d.std(ddof=1) / np.sqrt(len(d)):.1f} pp (s.e.), better / worse on "
