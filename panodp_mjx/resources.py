@@ -25,11 +25,11 @@ POLICY_CONTROLLERS = LEARNED_CONTROLLERS + ABLATION_CONTROLLERS
 # iteration picked on development maps (docs/TRAINING.md, "Which iteration, chosen on development maps"). The
 # reduced pair that was the default before (1 050 CPU iterations each) is shipped under cpu_1050/<name>.
 DEFAULT_POLICIES = {"panodp": "paper5k_it1179/panodp", "dpd": "paper5k_dpd_it5000/dpd"}
-# controller -> its shipped policy folder, relative to assets/policies/
 # The ablations' shipped policies, relative to assets/policies/: each the end of its paper-size run's 5 000-iteration
 # schedule, the budget of the paper-size PanoDP export paper5k_it5000 it is compared with in Table I (no iteration
 # was picked for them). The reduced Table I's five (1 050 iterations each) are under table1_1050/<name>.
 ABLATION_POLICIES = {n: f"paper5k_{n}_it5000/{n}" for n in ABLATION_CONTROLLERS}
+# controller -> its shipped policy folder, relative to assets/policies/
 SHIPPED_POLICIES = {**DEFAULT_POLICIES, **ABLATION_POLICIES}
 
 # name -> its folder in the checkout, relative to the repository root (the package's parent folder).
